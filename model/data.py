@@ -1,0 +1,86 @@
+"""Frame-format datasets as torch samples.
+
+Parsing (which frames, where) is :mod:`realdata.frames`; this module only loads and
+transforms. A sample is a dict of float32 tensors:
+
+- ``rgb`` (3, H, W) in [0, 1]
+- ``depth_raw`` (1, H, W) metres, 0 = invalid
+- ``mask`` (1, H, W) 1 where ``depth_raw`` is valid
+- ``fill`` (1, H, W) metres, ``depth_raw`` with holes filled by the nearest valid pixel
+- ``depth_gt`` (1, H, W) metres, 0 = no ground truth
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from model.completers import nearest_fill
+from realdata.frames import Frame, FrameRecord, load_frame, read_manifest
+
+
+def frame_to_sample(frame: Frame) -> dict[str, torch.Tensor]:
+    """A loaded frame -> the tensors the network and loss use (see module docstring)."""
+    return arrays_to_sample(frame.rgb, frame.depth_raw, frame.depth_gt)
+
+
+def arrays_to_sample(
+    rgb: np.ndarray, depth_raw: np.ndarray, depth_gt: np.ndarray | None = None
+) -> dict[str, torch.Tensor]:
+    """(H, W, 3) uint8, (H, W) metres, optional (H, W) metres -> a sample dict."""
+    raw = np.asarray(depth_raw, np.float32)
+    sample = {
+        "rgb": torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))).float() / 255.0,
+        "depth_raw": torch.from_numpy(raw)[None],
+        "mask": torch.from_numpy((raw > 0).astype(np.float32))[None],
+        "fill": torch.from_numpy(nearest_fill(raw))[None],
+    }
+    if depth_gt is not None:
+        sample["depth_gt"] = torch.from_numpy(np.asarray(depth_gt, np.float32))[None]
+    return sample
+
+
+class FrameDataset(torch.utils.data.Dataset):
+    """The frames of one split of a frame-format dataset.
+
+    Args:
+        root: dataset root (with ``frames.jsonl``).
+        split: ``train``, ``val`` or ``test``; None for all frames.
+        cache: keep loaded samples in memory (small datasets, repeated epochs).
+    """
+
+    def __init__(self, root: str | Path, split: str | None = "train", cache: bool = True):
+        self.root = Path(root)
+        self.records: list[FrameRecord] = [
+            r for r in read_manifest(self.root) if split is None or r.split == split
+        ]
+        if not self.records:
+            raise ValueError(f"{self.root / 'frames.jsonl'}: no frames in split {split!r}")
+        self.cache = cache
+        self._cache: dict[int, dict[str, torch.Tensor]] = {}
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def frame(self, i: int) -> Frame:
+        return load_frame(self.root, self.records[i])
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        if i in self._cache:
+            return self._cache[i]
+        sample = frame_to_sample(self.frame(i))
+        if self.cache:
+            self._cache[i] = sample
+        return sample
+
+
+def hflip(sample: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """Mirror a sample left-right (every image alike)."""
+    return {k: torch.flip(v, dims=[-1]) for k, v in sample.items()}
+
+
+def collate(samples: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """Stack samples of equal size into (B, C, H, W) tensors."""
+    return {k: torch.stack([s[k] for s in samples]) for k in samples[0]}

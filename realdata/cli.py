@@ -1,0 +1,65 @@
+"""``realdata``: inspect and validate frame-format datasets."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+
+from realdata.frames import FrameError, OPTIONAL_IMAGES, load_frame, read_dataset_meta, read_manifest
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """Open and validate every file of every frame; report each broken one."""
+    try:
+        read_dataset_meta(args.dataset)
+        records = read_manifest(args.dataset)
+    except FrameError as err:
+        print(f"realdata check: {err}", file=sys.stderr)
+        return 1
+    bad = 0
+    for rec in records:
+        extras = [k for k in rec.paths if k in OPTIONAL_IMAGES]
+        try:
+            load_frame(args.dataset, rec, extras)
+        except FrameError as err:
+            bad += 1
+            print(f"broken frame {rec.id}: {err}", file=sys.stderr)
+    print(f"{len(records) - bad} of {len(records)} frames valid in {args.dataset}")
+    return 1 if bad else 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Print the dataset's metadata and frame counts per split and domain."""
+    try:
+        meta = read_dataset_meta(args.dataset)
+        records = read_manifest(args.dataset)
+    except FrameError as err:
+        print(f"realdata info: {err}", file=sys.stderr)
+        return 1
+    splits = Counter(r.split for r in records)
+    scenes = len({r.scene for r in records})
+    print(json.dumps({"name": meta["name"], "domain": meta["domain"], "frames": len(records),
+                      "scenes": scenes, "splits": dict(splits)}, indent=1))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="realdata", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    for name, func in (("check", cmd_check), ("info", cmd_info)):
+        sp = sub.add_parser(name, help=func.__doc__.splitlines()[0])
+        sp.add_argument("dataset", type=Path, help="dataset root (with dataset.json and frames.jsonl)")
+        sp.set_defaults(func=func)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

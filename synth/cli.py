@@ -1,0 +1,79 @@
+"""``synth``: make synthetic scene batches."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from realdata.config import ConfigError, load_config
+
+
+def _load(args: argparse.Namespace):
+    from synth.render import SynthConfig
+
+    return load_config(SynthConfig, args.config, args.set)
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from synth.render import render_batch
+
+    cfg = _load(args)
+    summary = render_batch(cfg, args.out, scenes=args.scenes, seed=args.seed, workers=args.workers)
+    print(json.dumps({k: v for k, v in summary.items()}, indent=1))
+    if summary["failed"]:
+        print(
+            f"{len(summary['failed'])} scene(s) failed and were skipped (see {Path(args.out) / 'errors.jsonl'}); "
+            "completed scenes are kept and a rerun retries the failed ones",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def cmd_sample(args: argparse.Namespace) -> int:
+    from synth.sampler import sample_scene
+
+    cfg = _load(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for k in range(args.scenes):
+        spec = sample_scene(cfg.scene, args.seed, k)
+        (out / f"{spec.scene_id}.json").write_text(spec.to_json())
+    print(f"wrote {args.scenes} scene specs to {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="synth", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def common(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--config", type=Path, help="YAML preset of SynthConfig (configs/synth/*.yaml)")
+        sp.add_argument("--out", type=Path, required=True, help="output folder")
+        sp.add_argument("--scenes", type=int, required=True, help="number of scenes (indices 0..N-1)")
+        sp.add_argument("--seed", type=int, default=0, help="batch seed")
+        sp.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="dotted config overrides")
+
+    r = sub.add_parser("render", help="render scenes into the frame format (resumes an existing batch)")
+    common(r)
+    r.add_argument("--workers", type=int, default=1, help="worker processes, one scene each at a time (0 = in process)")
+    r.set_defaults(func=cmd_render)
+    s = sub.add_parser("sample", help="write the SceneSpec JSON of each scene without rendering")
+    common(s)
+    s.set_defaults(func=cmd_sample)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as err:
+        print(f"synth: config error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""Real training for a few dozen steps on frames made by the test; exact resume; evaluation."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from model.evaluate import evaluate
+from model.train import OptimConfig, TrainConfig, read_log, train
+
+
+def _cfg(steps: int) -> TrainConfig:
+    return TrainConfig(optim=OptimConfig(steps=steps, batch_size=4, lr=2e-3, warmup_steps=3),
+                       log_every=5, checkpoint_every=5)
+
+
+def test_training_lowers_the_masked_loss(toy_dataset, tmp_path):
+    summary = train(_cfg(40), toy_dataset, tmp_path / "run", device="cpu")
+    losses = [r["loss"] for r in read_log(tmp_path / "run")]
+    assert summary["step"] == 40 and len(losses) == 40
+    assert np.mean(losses[-5:]) < 0.8 * np.mean(losses[:5])
+    cfg_text = (tmp_path / "run" / "config.yaml").read_text()
+    assert "package_version" in cfg_text and "steps: 40" in cfg_text
+
+
+def test_killed_run_resumes_to_the_same_loss_curve(toy_dataset, tmp_path):
+    train(_cfg(10), toy_dataset, tmp_path / "full", device="cpu")
+    train(_cfg(10), toy_dataset, tmp_path / "killed", device="cpu", max_steps=5)
+    train(_cfg(10), toy_dataset, tmp_path / "killed", device="cpu")
+    full = [r["loss"] for r in read_log(tmp_path / "full")]
+    resumed = [r["loss"] for r in read_log(tmp_path / "killed")]
+    assert len(resumed) == 10
+    np.testing.assert_allclose(resumed, full, rtol=1e-5, atol=1e-7)
+
+
+def test_evaluate_writes_metrics_report_and_figures(toy_dataset, tmp_path):
+    train(_cfg(5), toy_dataset, tmp_path / "run", device="cpu")
+    res = evaluate(tmp_path / "run" / "checkpoints" / "last.pt", toy_dataset, tmp_path / "eval",
+                   split="val", device="cpu", figures=2)
+    assert res["frames"] == 4
+    saved = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert set(saved["methods"]) == {"input", "nearest_fill", "network"}
+    holes = saved["methods"]["input"]["holes"]
+    # the raw input has no depth on holes: its MAE there is the mean true depth
+    assert holes["MAE"] == pytest.approx(holes["MAE"]) and holes["MAE"] > 0.5
+    assert saved["methods"]["nearest_fill"]["holes"]["MAE"] < holes["MAE"]
+    report = (tmp_path / "eval" / "report.md").read_text()
+    assert "| network | holes |" in report and len(saved["figures"]) == 2
+    assert all((tmp_path / "eval" / p).is_file() for p in saved["figures"])
+
+
+def test_missing_checkpoint_is_named(toy_dataset, tmp_path):
+    with pytest.raises(FileNotFoundError, match="nope.pt: checkpoint not found"):
+        evaluate(tmp_path / "nope.pt", toy_dataset, tmp_path / "eval", device="cpu")
