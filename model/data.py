@@ -81,6 +81,20 @@ def hflip(sample: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {k: torch.flip(v, dims=[-1]) for k, v in sample.items()}
 
 
+def random_crop(
+    sample: dict[str, torch.Tensor], crop_hw: tuple[int, int], generator: torch.Generator
+) -> dict[str, torch.Tensor]:
+    """The same random (height, width) window of every image; (0, 0) or a larger crop = whole."""
+    ch, cw = crop_hw
+    h, w = sample["rgb"].shape[-2:]
+    if ch <= 0 or cw <= 0 or (ch >= h and cw >= w):
+        return sample
+    ch, cw = min(ch, h), min(cw, w)
+    y = int(torch.randint(h - ch + 1, (1,), generator=generator))
+    x = int(torch.randint(w - cw + 1, (1,), generator=generator))
+    return {k: v[..., y : y + ch, x : x + cw] for k, v in sample.items()}
+
+
 def collate(samples: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
     """Stack samples of equal size into (B, C, H, W) tensors."""
     return {k: torch.stack([s[k] for s in samples]) for k in samples[0]}

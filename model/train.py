@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from realdata import __version__
-from model.data import FrameDataset, collate, hflip
+from model.data import FrameDataset, collate, hflip, random_crop
 from model.losses import masked_l1
 from model.network import DepthCompletionNet, ModelConfig
 from realdata.config import from_dict, to_dict, write_resolved
@@ -52,6 +52,8 @@ class TrainConfig:
     """Seed of initialisation and batch order."""
     hflip: bool = True
     """Random left-right flips of training samples."""
+    crop_hw: tuple[int, int] = (0, 0)
+    """Random crop (height, width) of training samples, pixels; (0, 0) = whole frames."""
     log_every: int = 10
     """Steps between log lines."""
     checkpoint_every: int = 100
@@ -161,7 +163,11 @@ def train(
             g = torch.Generator().manual_seed(cfg.seed * 1_000_003 + step)
             idx = torch.randint(len(dataset), (cfg.optim.batch_size,), generator=g).tolist()
             flips = torch.rand(len(idx), generator=g) < (0.5 if cfg.hflip else 0.0)
-            batch = collate([hflip(dataset[i]) if f else dataset[i] for i, f in zip(idx, flips)])
+            samples = []
+            for i, f in zip(idx, flips):
+                sample = random_crop(dataset[i], cfg.crop_hw, g)
+                samples.append(hflip(sample) if f else sample)
+            batch = collate(samples)
             batch = {k: v.to(dev, non_blocking=True) for k, v in batch.items()}
             pred = net(batch["rgb"], batch["fill"], batch["mask"])
             loss = masked_l1(pred, batch["depth_gt"])

@@ -83,7 +83,7 @@ class LightingConfig:
 
     count: tuple[int, int] = (1, 2)
     """Inclusive range of the number of area lights."""
-    power_w: tuple[float, float] = (150.0, 600.0)
+    power_w: tuple[float, float] = (3.0, 20.0)
     """Range of each light's power, watts."""
     height_m: tuple[float, float] = (0.9, 1.6)
     """Range of light heights above the table, metres."""

@@ -53,6 +53,12 @@ def _box_pose(yaw_deg: float, xy: tuple[float, float]) -> np.ndarray:
     return T
 
 
+def _box(T_world_obj: np.ndarray, material: MaterialSpec) -> ObjectSpec:
+    sx, sy, sz = BOX_SIZE
+    mesh = MeshSpec("box", {"size_x": sx, "size_y": sy, "size_z": sz})
+    return ObjectSpec(BOX_ID, mesh, matrix4(T_world_obj), material)
+
+
 def _rays_world(intr: Intrinsics, T_world_cam: np.ndarray) -> np.ndarray:
     """(H, W, 3) world directions of the pixel-centre rays, scaled so that camera z = 1."""
     return pixel_rays(intr) @ T_world_cam[:3, :3].T
@@ -84,7 +90,12 @@ def test_camera_params_centred_principal_point_has_no_shift():
 def test_table_plane_depth_and_normals(tmp_path):
     down = look_at((0.02, -0.01, 0.8), (0.02, -0.01, 0.0), up=(0, 1, 0))
     tilted = look_at((0.35, -0.25, 0.5), (0.0, 0.05, 0.0))
-    spec = _scene(views=[ViewSpec("down", CENTRED, matrix4(down)), ViewSpec("tilted", SKEWED, matrix4(tilted))])
+    spec = _scene(
+        views=[
+            ViewSpec("down", CENTRED, matrix4(down)),
+            ViewSpec("tilted", SKEWED, matrix4(tilted)),
+        ]
+    )
     out = render_scene(spec, CFG, tmp_path)
     assert set(out) == {"down", "tilted"}
     assert {p.name for p in tmp_path.iterdir()} == {"down.exr", "tilted.exr"}
@@ -103,8 +114,7 @@ def test_table_plane_depth_and_normals(tmp_path):
 
 def test_box_on_table(tmp_path):
     T_box = _box_pose(20.0, (0.03, -0.02))
-    box = ObjectSpec(BOX_ID, MeshSpec("box", dict(zip(("size_x", "size_y", "size_z"), BOX_SIZE))),
-                     matrix4(T_box), STEEL)
+    box = _box(T_box, STEEL)
     # Over the box top, so no side face is in view; the box covers part of the image.
     T = look_at((0.05, 0.0, 0.35), (0.05, 0.0, 0.0), up=(0, 1, 0))
     p = render_scene(_scene([box], [ViewSpec("v", SKEWED, matrix4(T))]), CFG, tmp_path)["v"]
@@ -113,7 +123,9 @@ def test_box_on_table(tmp_path):
     z_top = _plane_depth(SKEWED, T, top)
     hit = T[:3, 3] + _rays_world(SKEWED, T) * z_top[..., None]
     local = (hit - T_box[:3, 3]) @ T_box[:3, :3]  # in the box frame
-    margin = np.min([BOX_SIZE[0] / 2 - np.abs(local[..., 0]), BOX_SIZE[1] / 2 - np.abs(local[..., 1])], 0)
+    margin = np.min(
+        [BOX_SIZE[0] / 2 - np.abs(local[..., 0]), BOX_SIZE[1] / 2 - np.abs(local[..., 1])], 0
+    )
     on_top = margin > 0
     assert 0.1 < on_top.mean() < 0.7
     expected = np.where(on_top, z_top, _plane_depth(SKEWED, T, 0.0))
@@ -136,8 +148,7 @@ def test_box_on_table(tmp_path):
 
 def test_small_filter_gives_centre_normals_at_edges(tmp_path):
     T_box = _box_pose(0.0, (0.0, 0.0))
-    box = ObjectSpec(BOX_ID, MeshSpec("box", dict(zip(("size_x", "size_y", "size_z"), BOX_SIZE))),
-                     matrix4(T_box), PAINT)
+    box = _box(T_box, PAINT)
     # Tilted so that the box's side faces are in view next to table pixels.
     T = look_at((0.3, -0.25, 0.3), (0.0, 0.0, 0.0))
     cfg = BlenderConfig(samples=4, filter_width=0.01)
@@ -146,7 +157,7 @@ def test_small_filter_gives_centre_normals_at_edges(tmp_path):
     assert 0.2 < table.mean() < 0.95
     assert np.abs(p.depth - _plane_depth(CENTRED, T, 0.0))[table].max() < 1e-3
     assert _angle_deg(p.normals[table], _table_normal_cam(T)).max() < 2.0
-    # Box pixels: one of its five visible-or-not faces, each normal exact (no blend).
+    # Each box pixel has one of the six face normals of the box, not a blend of two.
     faces = np.concatenate([T_box[:3, :3], -T_box[:3, :3]], 1).T @ T[:3, :3]
     box_px = p.normals[~table]
     assert np.all(np.degrees(np.arccos(np.clip(box_px @ faces.T, -1, 1))).min(1) < 2.0)
@@ -154,8 +165,7 @@ def test_small_filter_gives_centre_normals_at_edges(tmp_path):
 
 def test_rgb_normals_orientation_and_repeat_calls(tmp_path):
     T = look_at((0.05, 0.0, 0.35), (0.05, 0.0, 0.0), up=(0, 1, 0))
-    box = ObjectSpec(BOX_ID, MeshSpec("box", dict(zip(("size_x", "size_y", "size_z"), BOX_SIZE))),
-                     matrix4(_box_pose(0.0, (0.0, 0.0))), STEEL)
+    box = _box(_box_pose(0.0, (0.0, 0.0)), STEEL)
     first = render_scene(_scene([box], [ViewSpec("v", CENTRED, matrix4(T))]), CFG, tmp_path / "a")
     p = first["v"]
     assert p.rgb.dtype == np.uint8 and p.rgb.shape == (CENTRED.height, CENTRED.width, 3)
@@ -174,7 +184,9 @@ def test_rgb_normals_orientation_and_repeat_calls(tmp_path):
 def test_no_surface_gives_zeros(tmp_path):
     # A small table seen from close by: the view looks past its edge at the background.
     T = look_at((0.0, -0.3, 0.3), (0.0, 0.0, 0.0))
-    p = render_scene(_scene(views=[ViewSpec("v", CENTRED, matrix4(T))], table_size=(0.3, 0.3)), CFG, tmp_path)["v"]
+    p = render_scene(
+        _scene(views=[ViewSpec("v", CENTRED, matrix4(T))], table_size=(0.3, 0.3)), CFG, tmp_path
+    )["v"]
     sky = p.depth == 0
     assert 0.05 < sky.mean() < 0.9
     assert not p.normals[sky].any() and not p.instance[sky].any()

@@ -1,0 +1,62 @@
+"""The seeded scene sampler: pure function of (config, seed, index), plausible scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from realdata.config import ConfigError, from_dict
+from synth.parts import PART_FAMILIES, build_part, sample_params
+from synth.sampler import SceneConfig, sample_scene
+from synth.scenes import SceneSpec
+
+
+def test_same_seed_and_index_give_the_same_scene_and_json_round_trips():
+    cfg = SceneConfig()
+    a, b = sample_scene(cfg, 3, 7), sample_scene(cfg, 3, 7)
+    assert a == b
+    assert SceneSpec.from_json(a.to_json()) == a
+    assert sample_scene(cfg, 3, 8) != a and sample_scene(cfg, 4, 7) != a
+
+
+def test_scene_has_parts_resting_on_the_table_without_overlap_and_four_views():
+    cfg = SceneConfig()
+    for k in range(4):
+        spec = sample_scene(cfg, 0, k)
+        assert len(spec.views) >= 4
+        assert cfg.parts.count[0] <= len(spec.objects) <= cfg.parts.count[1]
+        footprints = []
+        for obj in spec.objects:
+            mesh = build_part(obj.mesh.kind, obj.mesh.params)
+            mesh.apply_transform(np.asarray(obj.T_world_obj))
+            assert mesh.bounds[0, 2] == pytest.approx(0.0, abs=1e-6)  # resting on z = 0
+            footprints.append(mesh.bounds[:, :2])
+        for i in range(len(footprints)):
+            for j in range(i + 1, len(footprints)):
+                (a0, a1), (b0, b1) = footprints[i], footprints[j]
+                # bounding circles are kept apart, so the boxes may touch but the meshes do not meet
+                ma = build_part(spec.objects[i].mesh.kind, spec.objects[i].mesh.params)
+                mb = build_part(spec.objects[j].mesh.kind, spec.objects[j].mesh.params)
+                ma.apply_transform(np.asarray(spec.objects[i].T_world_obj))
+                mb.apply_transform(np.asarray(spec.objects[j].T_world_obj))
+                inter = trimesh.boolean.intersection([ma, mb], engine="manifold")
+                assert inter.is_empty or inter.volume < 1e-12
+        for v in spec.views:
+            T = np.asarray(v.T_world_cam)
+            assert T[2, 3] > 0.3  # above the table
+            assert T[:3, 2] @ -T[:3, 3] > 0  # looking towards the table centre
+
+
+@pytest.mark.parametrize("kind", sorted(PART_FAMILIES))
+def test_every_part_family_is_watertight_over_its_ranges(kind):
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        mesh = build_part(kind, sample_params(kind, rng))
+        assert mesh.is_watertight and mesh.volume > 0
+        assert 0.005 < mesh.extents.max() < 0.3  # real part sizes, metres
+
+
+def test_unknown_family_in_config_is_an_error():
+    with pytest.raises(ConfigError, match="unknown part family 'sprocket'"):
+        from_dict(SceneConfig, {"parts": {"families": ["sprocket"]}}, "test.yaml")
