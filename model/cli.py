@@ -23,8 +23,14 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from model.evaluate import evaluate
 
-    result = evaluate(args.checkpoint, args.data, args.out, split=args.split, device=args.device,
-                      figures=args.figures)
+    result = evaluate(
+        args.checkpoint,
+        args.data,
+        args.out,
+        split=args.split,
+        device=args.device,
+        figures=args.figures,
+    )
     print((Path(args.out) / "report.md").read_text())
     return 0 if result["frames"] else 1
 
@@ -37,13 +43,17 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--data", type=Path, required=True, help="frame-format dataset root")
     t.add_argument("--out", type=Path, required=True, help="run folder")
     t.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
-    t.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="dotted config overrides")
+    t.add_argument(
+        "--set", nargs="*", default=[], metavar="KEY=VALUE", help="dotted config overrides"
+    )
     t.set_defaults(func=cmd_train)
     e = sub.add_parser("evaluate", help="score the network and classical fills on a split")
     e.add_argument("--checkpoint", type=Path, required=True)
     e.add_argument("--data", type=Path, required=True, help="frame-format dataset root")
     e.add_argument("--split", default="val", choices=["train", "val", "test"])
-    e.add_argument("--out", type=Path, required=True, help="folder for metrics.json, report.md, figures/")
+    e.add_argument(
+        "--out", type=Path, required=True, help="folder for metrics.json, report.md, figures/"
+    )
     e.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
     e.add_argument("--figures", type=int, default=4, help="number of sample figures")
     e.set_defaults(func=cmd_evaluate)

@@ -18,7 +18,14 @@ import numpy as np
 import torch
 
 from model.completers import nearest_fill
-from realdata.frames import Frame, FrameRecord, load_frame, read_manifest
+from realdata.frames import (
+    Frame,
+    FrameRecord,
+    iter_frames,
+    load_frame,
+    read_manifest,
+    report_broken_frame,
+)
 
 
 def frame_to_sample(frame: Frame) -> dict[str, torch.Tensor]:
@@ -53,13 +60,23 @@ class FrameDataset(torch.utils.data.Dataset):
 
     def __init__(self, root: str | Path, split: str | None = "train", cache: bool = True):
         self.root = Path(root)
-        self.records: list[FrameRecord] = [
-            r for r in read_manifest(self.root) if split is None or r.split == split
-        ]
-        if not self.records:
-            raise ValueError(f"{self.root / 'frames.jsonl'}: no frames in split {split!r}")
         self.cache = cache
         self._cache: dict[int, dict[str, torch.Tensor]] = {}
+        self.skipped: list[tuple[str, str]] = []
+        if cache:
+            # Load everything once: broken frames are reported and left out up front.
+            self.records = []
+            for frame in iter_frames(self.root, split, on_error=self._skip):
+                self._cache[len(self.records)] = frame_to_sample(frame)
+                self.records.append(frame.record)
+        else:
+            self.records = [r for r in read_manifest(self.root) if split in (None, r.split)]
+        if not self.records:
+            raise ValueError(f"{self.root / 'frames.jsonl'}: no usable frames in split {split!r}")
+
+    def _skip(self, rec: FrameRecord, err: Exception) -> None:
+        report_broken_frame(rec, err)
+        self.skipped.append((rec.id, str(err)))
 
     def __len__(self) -> int:
         return len(self.records)

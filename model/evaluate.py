@@ -18,7 +18,7 @@ from model.data import arrays_to_sample
 from model.metrics import METRIC_DEFINITIONS, REGIONS, RegionMetrics
 from model.train import build_from_checkpoint, load_checkpoint, resolve_device
 from realdata.camera import CameraInfo
-from realdata.frames import iter_frames
+from realdata.frames import iter_frames, report_broken_frame
 
 
 class NetworkCompleter:
@@ -59,7 +59,7 @@ def sample_figure(
 ) -> np.ndarray:
     """(H, 5W + 4*gap, 3) uint8 panel: RGB | measured | prediction | ground truth | |error|."""
     valid = depth_gt > 0
-    lo, hi = (np.percentile(depth_gt[valid], [1, 99]) if valid.any() else (0.0, 1.0))
+    lo, hi = np.percentile(depth_gt[valid], [1, 99]) if valid.any() else (0.0, 1.0)
     panels = [
         rgb,
         colorize_depth(depth_raw, lo, hi),
@@ -67,11 +67,19 @@ def sample_figure(
         colorize_depth(depth_gt, lo, hi),
         colorize_error(np.abs(pred - depth_gt), valid, err_max_m),
     ]
-    labels = ["RGB", "measured", "prediction", "ground truth", f"|error| 0-{err_max_m * 1000:.0f} mm"]
+    labels = [
+        "RGB",
+        "measured",
+        "prediction",
+        "ground truth",
+        f"|error| 0-{err_max_m * 1000:.0f} mm",
+    ]
     out = []
-    for img, label in zip(panels, labels):
+    for img, label in zip(panels, labels, strict=True):
         img = np.ascontiguousarray(img)
-        cv2.putText(img, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.putText(
+            img, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA
+        )
         out.append(img)
         out.append(np.full((img.shape[0], 4, 3), 255, np.uint8))
     return np.concatenate(out[:-1], axis=1)
@@ -96,7 +104,13 @@ def evaluate(
     metrics = {c.name: RegionMetrics() for c in completers}
     fig_paths = []
     n = 0
-    for frame in iter_frames(data, split=split):
+    skipped = []
+
+    def skip(rec, err):
+        report_broken_frame(rec, err)
+        skipped.append({"frame": rec.id, "error": str(err)})
+
+    for frame in iter_frames(data, split=split, on_error=skip):
         preds = {}
         for c in completers:
             preds[c.name] = c.complete(frame.rgb, frame.depth_raw, frame.camera)
@@ -118,6 +132,7 @@ def evaluate(
         "pooling": "pooled over the pixels of all frames",
         "methods": {name: m.result() for name, m in metrics.items()},
         "figures": fig_paths,
+        "skipped": skipped,
     }
     (out / "metrics.json").write_text(json.dumps(result, indent=1))
     (out / "report.md").write_text(render_report(result))
@@ -149,11 +164,19 @@ def render_report(result: dict) -> str:
         lines += [
             "",
             f"On holes the network {verdict} the nearest fill: MAE {net * 1000:.2f} mm against "
-            f"{fill * 1000:.2f} mm ({(fill - net) / fill * 100:+.1f}% of the fill's error removed).",
+            f"{fill * 1000:.2f} mm ({(fill - net) / fill * 100:+.1f}% of the fill's error "
+            "removed).",
         ]
-    lines += ["", "Definitions (" + result["pooling"] + "; regions: `all` = valid ground truth, "
-              "`holes` = valid ground truth where the measured depth is missing):", ""]
+    lines += [
+        "",
+        "Definitions (" + result["pooling"] + "; regions: `all` = valid ground truth, "
+        "`holes` = valid ground truth where the measured depth is missing):",
+        "",
+    ]
     lines += [f"- {k}: {v}" for k, v in result["definitions"].items()]
+    if result["skipped"]:
+        lines += ["", f"{len(result['skipped'])} broken frame(s) skipped:", ""]
+        lines += [f"- `{s['frame']}`: {s['error']}" for s in result["skipped"]]
     lines += ["", "## Samples", "", "RGB | measured depth | prediction | ground truth | error", ""]
     lines += [f"![{p}]({p})" for p in result["figures"]]
     return "\n".join(lines) + "\n"

@@ -130,7 +130,7 @@ class DepthCompletionNet(nn.Module):
         skips = list(info.channels[:-1])[::-1] + [self.in_channels]  # stride 16, 8, 4, 2, 1
         cin = info.channels[-1]
         blocks = []
-        for cout, skip in zip(cfg.decoder_channels, skips):
+        for cout, skip in zip(cfg.decoder_channels, skips, strict=True):
             blocks.append(_block(cin + (skip if cfg.unet else 0), cout))
             cin = cout
         self.blocks = nn.ModuleList(blocks)
@@ -140,7 +140,9 @@ class DepthCompletionNet(nn.Module):
         self.register_buffer("rgb_mean", torch.tensor(RGB_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("rgb_std", torch.tensor(RGB_STD).view(1, 3, 1, 1), persistent=False)
 
-    def forward(self, rgb: torch.Tensor, depth_fill: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, rgb: torch.Tensor, depth_fill: torch.Tensor, mask: torch.Tensor
+    ) -> torch.Tensor:
         if rgb.ndim != 4 or rgb.shape[1] != 3:
             raise ValueError(f"rgb must be (B, 3, H, W), got {tuple(rgb.shape)}")
         if depth_fill.shape != (rgb.shape[0], 1, *rgb.shape[2:]) or mask.shape != depth_fill.shape:
@@ -160,7 +162,7 @@ class DepthCompletionNet(nn.Module):
         feats = self.encoder(x)
         skips = feats[:-1][::-1] + [x]
         y = feats[-1]
-        for block, skip in zip(self.blocks, skips):
+        for block, skip in zip(self.blocks, skips, strict=True):
             y = F.interpolate(y, size=skip.shape[2:], mode="bilinear", align_corners=False)
             if self.cfg.unet:
                 y = torch.cat([y, skip], dim=1)

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import torch
 
-from realdata import __version__
 from model.data import FrameDataset, collate, hflip, random_crop
 from model.losses import masked_l1
 from model.network import DepthCompletionNet, ModelConfig
+from realdata import __version__
 from realdata.config import from_dict, to_dict, write_resolved
 
 
@@ -164,7 +164,7 @@ def train(
             idx = torch.randint(len(dataset), (cfg.optim.batch_size,), generator=g).tolist()
             flips = torch.rand(len(idx), generator=g) < (0.5 if cfg.hflip else 0.0)
             samples = []
-            for i, f in zip(idx, flips):
+            for i, f in zip(idx, flips.tolist(), strict=True):
                 sample = random_crop(dataset[i], cfg.crop_hw, g)
                 samples.append(hflip(sample) if f else sample)
             batch = collate(samples)
@@ -181,7 +181,9 @@ def train(
             done += 1
             value = loss.item()
             losses.append(value)
-            log.write(json.dumps({"step": step, "loss": value, "lr": sched.get_last_lr()[0]}) + "\n")
+            log.write(
+                json.dumps({"step": step, "loss": value, "lr": sched.get_last_lr()[0]}) + "\n"
+            )
             if step % cfg.log_every == 0 or step == stop:
                 log.flush()
                 rate = (time.perf_counter() - t0) / done

@@ -8,7 +8,13 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from realdata.frames import FrameError, OPTIONAL_IMAGES, load_frame, read_dataset_meta, read_manifest
+from realdata.frames import (
+    OPTIONAL_IMAGES,
+    FrameError,
+    load_frame,
+    read_dataset_meta,
+    read_manifest,
+)
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -41,8 +47,18 @@ def cmd_info(args: argparse.Namespace) -> int:
         return 1
     splits = Counter(r.split for r in records)
     scenes = len({r.scene for r in records})
-    print(json.dumps({"name": meta["name"], "domain": meta["domain"], "frames": len(records),
-                      "scenes": scenes, "splits": dict(splits)}, indent=1))
+    print(
+        json.dumps(
+            {
+                "name": meta["name"],
+                "domain": meta["domain"],
+                "frames": len(records),
+                "scenes": scenes,
+                "splits": dict(splits),
+            },
+            indent=1,
+        )
+    )
     return 0
 
 
@@ -51,7 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     for name, func in (("check", cmd_check), ("info", cmd_info)):
         sp = sub.add_parser(name, help=func.__doc__.splitlines()[0])
-        sp.add_argument("dataset", type=Path, help="dataset root (with dataset.json and frames.jsonl)")
+        sp.add_argument(
+            "dataset", type=Path, help="dataset root (with dataset.json and frames.jsonl)"
+        )
         sp.set_defaults(func=func)
     return p
 

@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable, Iterator
+import sys
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -462,7 +463,9 @@ def read_camera(path: str | Path) -> CameraInfo:
 def _load_depth(path: Path, shape: tuple[int, int], scale: float) -> np.ndarray:
     units = read_png(path, "depth")
     if units.dtype != np.uint16 or units.ndim != 2:
-        raise FrameError(path, f"depth must be single-channel uint16, got {units.dtype} {units.shape}")
+        raise FrameError(
+            path, f"depth must be single-channel uint16, got {units.dtype} {units.shape}"
+        )
     if units.shape != shape:
         raise FrameError(path, f"depth size {units.shape[::-1]} != camera {shape[::-1]} (WxH)")
     return decode_depth(units, scale)
@@ -503,10 +506,30 @@ def load_frame(root: str | Path, rec: FrameRecord, extras: Iterable[str] = ()) -
 
 
 def iter_frames(
-    root: str | Path, split: str | None = None, extras: Iterable[str] = ()
+    root: str | Path,
+    split: str | None = None,
+    extras: Iterable[str] = (),
+    on_error: Callable[[FrameRecord, FrameError], None] | None = None,
 ) -> Iterator[Frame]:
-    """Load the frames of a dataset (optionally one split), in manifest order."""
+    """Load the frames of a dataset (optionally one split), in manifest order.
+
+    A broken frame raises its :class:`FrameError`, unless ``on_error`` is given: then it is
+    passed the record and the error (to report it) and the frame is skipped.
+    """
     extras = tuple(extras)
     for rec in read_manifest(root):
-        if split is None or rec.split == split:
-            yield load_frame(root, rec, extras)
+        if split is not None and rec.split != split:
+            continue
+        try:
+            frame = load_frame(root, rec, extras)
+        except FrameError as err:
+            if on_error is None:
+                raise
+            on_error(rec, err)
+            continue
+        yield frame
+
+
+def report_broken_frame(rec: FrameRecord, err: FrameError) -> None:
+    """An ``on_error`` for :func:`iter_frames` that reports the skipped frame on stderr."""
+    print(f"skipping broken frame {rec.id}: {err}", file=sys.stderr)

@@ -19,6 +19,9 @@ every call starts from an empty factory scene, so it can be called repeatedly.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,6 +94,11 @@ def render_scene(spec: SceneSpec, cfg: BlenderConfig, workdir: Path) -> dict[str
 
     The per-view EXR files are written to ``workdir`` (created if missing) and left there.
     """
+    with _quiet_stdout():
+        return _render_scene(spec, cfg, workdir)
+
+
+def _render_scene(spec: SceneSpec, cfg: BlenderConfig, workdir: Path) -> dict[str, ViewPasses]:
     bpy = import_bpy()
     workdir = Path(workdir).resolve()
     workdir.mkdir(parents=True, exist_ok=True)
@@ -267,6 +275,21 @@ def _set_world(bpy, scene, ambient: float) -> None:
     background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     background.inputs["Strength"].default_value = ambient
     scene.world = world
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence Blender's progress lines and warnings on fd 1 (our CLIs print results there)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _render_view(bpy, scene, view: ViewSpec, path: Path) -> None:

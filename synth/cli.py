@@ -24,8 +24,9 @@ def cmd_render(args: argparse.Namespace) -> int:
     print(json.dumps({k: v for k, v in summary.items()}, indent=1))
     if summary["failed"]:
         print(
-            f"{len(summary['failed'])} scene(s) failed and were skipped (see {Path(args.out) / 'errors.jsonl'}); "
-            "completed scenes are kept and a rerun retries the failed ones",
+            f"{len(summary['failed'])} scene(s) failed and were skipped "
+            f"(see {Path(args.out) / 'errors.jsonl'}); completed scenes are kept "
+            "and a rerun retries the failed ones",
             file=sys.stderr,
         )
         return 1
@@ -50,15 +51,28 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     def common(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument("--config", type=Path, help="YAML preset of SynthConfig (configs/synth/*.yaml)")
+        sp.add_argument(
+            "--config", type=Path, help="YAML preset of SynthConfig (configs/synth/*.yaml)"
+        )
         sp.add_argument("--out", type=Path, required=True, help="output folder")
-        sp.add_argument("--scenes", type=int, required=True, help="number of scenes (indices 0..N-1)")
+        sp.add_argument(
+            "--scenes", type=int, required=True, help="number of scenes (indices 0..N-1)"
+        )
         sp.add_argument("--seed", type=int, default=0, help="batch seed")
-        sp.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="dotted config overrides")
+        sp.add_argument(
+            "--set", nargs="*", default=[], metavar="KEY=VALUE", help="dotted config overrides"
+        )
 
-    r = sub.add_parser("render", help="render scenes into the frame format (resumes an existing batch)")
+    r = sub.add_parser(
+        "render", help="render scenes into the frame format (resumes an existing batch)"
+    )
     common(r)
-    r.add_argument("--workers", type=int, default=1, help="worker processes, one scene each at a time (0 = in process)")
+    r.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="worker processes, one scene each at a time (0 = in process)",
+    )
     r.set_defaults(func=cmd_render)
     s = sub.add_parser("sample", help="write the SceneSpec JSON of each scene without rendering")
     common(s)

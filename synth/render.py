@@ -95,12 +95,16 @@ def sensor_view(spec: SceneSpec, view_index: int) -> SensorView:
         tuple(float(x) for x in (T_cam_world @ np.array([*light.position, 1.0]))[:3])
         for light in spec.lights
     )
-    return SensorView(view.intrinsics, spec.sensor.baseline_m, spec.sensor.projector_offset_m, lights)
+    return SensorView(
+        view.intrinsics, spec.sensor.baseline_m, spec.sensor.projector_offset_m, lights
+    )
 
 
 def artifact_rng(seed: int, index: int, view_index: int) -> np.random.Generator:
     """The artifact model's generator for one view: independent of the scene sampler's."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 1 + int(view_index)]))
+    return np.random.default_rng(
+        np.random.SeedSequence([int(seed), int(index), 1 + int(view_index)])
+    )
 
 
 def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -> list[FrameRecord]:
@@ -115,7 +119,9 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
         p = passes[view.name]
         mat_id, metallic, rough = material_maps(spec, p)
         geo = GeometryPasses(p.depth, p.normals, p.instance, metallic, rough)
-        depth_raw = degrade(geo, sensor_view(spec, vi), cfg.artifacts.parametric, artifact_rng(seed, index, vi))
+        depth_raw = degrade(
+            geo, sensor_view(spec, vi), cfg.artifacts.parametric, artifact_rng(seed, index, vi)
+        )
         camera = CameraInfo(
             intrinsics=view.intrinsics,
             T_world_cam=np.asarray(view.T_world_cam),
@@ -161,8 +167,15 @@ def render_batch(
     """
     out = Path(out)
     t0 = time.perf_counter()
-    generator = {"package": "metaldepth", "version": __version__, "seed": seed, "config": to_dict(cfg)}
-    writer = DatasetWriter(out, name=cfg.name, domain="synthetic", generator=generator, licence="CC0-1.0")
+    generator = {
+        "package": "metaldepth",
+        "version": __version__,
+        "seed": seed,
+        "config": to_dict(cfg),
+    }
+    writer = DatasetWriter(
+        out, name=cfg.name, domain="synthetic", generator=generator, licence="CC0-1.0"
+    )
     write_resolved(cfg, out / "config.yaml", {"package_version": __version__, "seed": seed})
     todo = []
     for k in range(scenes):
@@ -193,7 +206,10 @@ def render_batch(
                 failed(k, err)
     elif todo:
         per_worker = dataclasses.replace(
-            cfg, render=dataclasses.replace(cfg.render, threads=cfg.render.threads or max(1, (os.cpu_count() or 1) // workers))
+            cfg,
+            render=dataclasses.replace(
+                cfg.render, threads=cfg.render.threads or max(1, (os.cpu_count() or 1) // workers)
+            ),
         )
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:

@@ -176,11 +176,17 @@ def _views(rig: RigConfig, rng: np.random.Generator) -> tuple[ViewSpec, ...]:
     az0 = rng.uniform(0, 2 * np.pi)
     views = []
     for i in range(rig.views):
-        az = az0 + 2 * np.pi * i / rig.views + np.deg2rad(rng.uniform(-1, 1) * rig.azimuth_jitter_deg)
+        az = (
+            az0
+            + 2 * np.pi * i / rig.views
+            + np.deg2rad(rng.uniform(-1, 1) * rig.azimuth_jitter_deg)
+        )
         el = np.deg2rad(rng.uniform(*rig.elevation_deg))
         dist = rng.uniform(*rig.distance_m)
         target = np.array([*rng.uniform(-1, 1, 2) * rig.target_jitter_m, 0.0])
-        eye = target + dist * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        eye = target + dist * np.array(
+            [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]
+        )
         views.append(ViewSpec(f"view_{i:02d}", intr, matrix4(look_at(eye, target))))
     return tuple(views)
 
@@ -192,7 +198,12 @@ def _lights(cfg: LightingConfig, rng: np.random.Generator) -> tuple[LightSpec, .
         xy = rng.uniform(-0.6, 0.6, 2)
         pos = (float(xy[0]), float(xy[1]), float(rng.uniform(*cfg.height_m)))
         lights.append(
-            LightSpec(pos, (0.0, 0.0, 0.0), float(rng.uniform(*cfg.power_w)), float(rng.uniform(*cfg.size_m)))
+            LightSpec(
+                pos,
+                (0.0, 0.0, 0.0),
+                float(rng.uniform(*cfg.power_w)),
+                float(rng.uniform(*cfg.size_m)),
+            )
         )
     return tuple(lights)
 
@@ -202,7 +213,9 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     rng = scene_rng(seed, index)
     table_name = cfg.tables[int(rng.integers(len(cfg.tables)))]
     table = TableSpec(
-        size=cfg.table_size_m, thickness=0.03, material=_material(table_name, TABLE_PRESETS[table_name], rng)
+        size=cfg.table_size_m,
+        thickness=0.03,
+        material=_material(table_name, TABLE_PRESETS[table_name], rng),
     )
     objects = _place_parts(cfg, rng)
     lights = _lights(cfg.lighting, rng)

@@ -35,11 +35,22 @@ def toy_view(rng: np.random.Generator, w: int, h: int) -> tuple[np.ndarray, np.n
             holes |= np.roll(np.roll(edge, dy, 0), dx, 1)
     holes |= box & ((xx - x0 - bw / 2) ** 2 + (yy - y0 - bh / 2) ** 2 < (min(bw, bh) / 3) ** 2)
     raw = np.where(holes, 0.0, gt + rng.normal(0, 0.001, gt.shape)).astype(np.float32)
-    return rgb, quantize_depth(gt, SYNTHETIC_DEPTH_SCALE), quantize_depth(raw, SYNTHETIC_DEPTH_SCALE)
+    return (
+        rgb,
+        quantize_depth(gt, SYNTHETIC_DEPTH_SCALE),
+        quantize_depth(raw, SYNTHETIC_DEPTH_SCALE),
+    )
 
 
-def make_toy_dataset(root: Path, scenes: int = 4, views: int = 2, w: int = 64, h: int = 48,
-                     seed: int = 0, val_every: int = 2) -> Path:
+def make_toy_dataset(
+    root: Path,
+    scenes: int = 4,
+    views: int = 2,
+    w: int = 64,
+    h: int = 48,
+    seed: int = 0,
+    val_every: int = 2,
+) -> Path:
     """A frame-format dataset of :func:`toy_view` frames; every ``val_every``-th scene is val."""
     rng = np.random.default_rng(seed)
     writer = DatasetWriter(root, name="toy", domain="synthetic", generator={"test": True})
@@ -50,9 +61,17 @@ def make_toy_dataset(root: Path, scenes: int = 4, views: int = 2, w: int = 64, h
             rgb, gt, raw = toy_view(rng, w, h)
             cam = CameraInfo(intr, look_at([0.5, 0.1 * v, 1.0], [0, 0, 0]), SYNTHETIC_DEPTH_SCALE)
             records.append(
-                write_frame_files(root, scene=f"scene_{s:03d}", view=f"view_{v:02d}",
-                                  split="val" if s % val_every == val_every - 1 else "train",
-                                  domain="synthetic", rgb=rgb, depth_raw=raw, depth_gt=gt, camera=cam)
+                write_frame_files(
+                    root,
+                    scene=f"scene_{s:03d}",
+                    view=f"view_{v:02d}",
+                    split="val" if s % val_every == val_every - 1 else "train",
+                    domain="synthetic",
+                    rgb=rgb,
+                    depth_raw=raw,
+                    depth_gt=gt,
+                    camera=cam,
+                )
             )
         writer.add(records)
     return root

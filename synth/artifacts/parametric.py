@@ -65,7 +65,9 @@ class ParametricConfig:
     """Width of the IR depth stream; disparity noise and quantisation are in its pixels."""
 
 
-def _correlated_uniform(shape: tuple[int, int], blob_px: float, rng: np.random.Generator) -> np.ndarray:
+def _correlated_uniform(
+    shape: tuple[int, int], blob_px: float, rng: np.random.Generator
+) -> np.ndarray:
     """(H, W) float64 field, uniform on [0, 1] at each pixel, correlated over ``blob_px``."""
     g = rng.standard_normal(shape)
     if blob_px > 0:
@@ -90,9 +92,7 @@ def discontinuities(depth: np.ndarray, threshold_rel: float) -> np.ndarray:
     return edge & valid
 
 
-def edge_holes(
-    depth: np.ndarray, cfg: ParametricConfig, rng: np.random.Generator
-) -> np.ndarray:
+def edge_holes(depth: np.ndarray, cfg: ParametricConfig, rng: np.random.Generator) -> np.ndarray:
     """(H, W) bool: pixels lost along depth discontinuities."""
     edge = discontinuities(depth, cfg.edge_threshold_rel)
     if not edge.any() or cfg.edge_band_px <= 0:

@@ -12,8 +12,11 @@ from model.train import OptimConfig, TrainConfig, read_log, train
 
 
 def _cfg(steps: int) -> TrainConfig:
-    return TrainConfig(optim=OptimConfig(steps=steps, batch_size=4, lr=2e-3, warmup_steps=3),
-                       log_every=5, checkpoint_every=5)
+    return TrainConfig(
+        optim=OptimConfig(steps=steps, batch_size=4, lr=2e-3, warmup_steps=3),
+        log_every=5,
+        checkpoint_every=5,
+    )
 
 
 def test_training_lowers_the_masked_loss(toy_dataset, tmp_path):
@@ -37,8 +40,14 @@ def test_killed_run_resumes_to_the_same_loss_curve(toy_dataset, tmp_path):
 
 def test_evaluate_writes_metrics_report_and_figures(toy_dataset, tmp_path):
     train(_cfg(5), toy_dataset, tmp_path / "run", device="cpu")
-    res = evaluate(tmp_path / "run" / "checkpoints" / "last.pt", toy_dataset, tmp_path / "eval",
-                   split="val", device="cpu", figures=2)
+    res = evaluate(
+        tmp_path / "run" / "checkpoints" / "last.pt",
+        toy_dataset,
+        tmp_path / "eval",
+        split="val",
+        device="cpu",
+        figures=2,
+    )
     assert res["frames"] == 4
     saved = json.loads((tmp_path / "eval" / "metrics.json").read_text())
     assert set(saved["methods"]) == {"input", "nearest_fill", "network"}
@@ -54,3 +63,13 @@ def test_evaluate_writes_metrics_report_and_figures(toy_dataset, tmp_path):
 def test_missing_checkpoint_is_named(toy_dataset, tmp_path):
     with pytest.raises(FileNotFoundError, match="nope.pt: checkpoint not found"):
         evaluate(tmp_path / "nope.pt", toy_dataset, tmp_path / "eval", device="cpu")
+
+
+def test_broken_frame_is_reported_and_skipped(toy_dataset, tmp_path, capsys):
+    from model.data import FrameDataset
+
+    bad = next((toy_dataset / "scenes" / "scene_000").glob("view_00/depth_raw.png"))
+    bad.write_bytes(b"garbage")
+    ds = FrameDataset(toy_dataset, split="train")
+    assert len(ds) == 3 and ds.skipped[0][0] == "scene_000/view_00"
+    assert str(bad) in capsys.readouterr().err

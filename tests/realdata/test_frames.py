@@ -40,9 +40,18 @@ def _camera(scale: float = 1e-4) -> CameraInfo:
 def _write(root: Path, rng: np.random.Generator, scene: str = "s0", view: str = "v0"):
     rgb, gt_u, raw_u, normals, instance = _frame_arrays(rng)
     cam = _camera()
-    rec = write_frame_files(root, scene=scene, view=view, split="train", domain="synthetic",
-                            rgb=rgb, depth_raw=raw_u * 1e-4, depth_gt=gt_u * 1e-4, camera=cam,
-                            extras={"normals": normals, "instance": instance})
+    rec = write_frame_files(
+        root,
+        scene=scene,
+        view=view,
+        split="train",
+        domain="synthetic",
+        rgb=rgb,
+        depth_raw=raw_u * 1e-4,
+        depth_gt=gt_u * 1e-4,
+        camera=cam,
+        extras={"normals": normals, "instance": instance},
+    )
     DatasetWriter(root, name="t", domain="synthetic").add([rec])
     return rec, (rgb, gt_u, raw_u, normals, instance, cam)
 
@@ -62,10 +71,21 @@ def test_round_trip_is_bit_exact(tmp_path):
     np.testing.assert_array_equal(f.camera.T_world_cam, cam.T_world_cam)
     assert f.camera.depth_scale == cam.depth_scale and f.camera.sensor == cam.sensor
     # writing what was read gives the same bytes
-    rec3 = write_frame_files(tmp_path / "copy", scene="s0", view="v0", split="train", domain="synthetic",
-                             rgb=f.rgb, depth_raw=f.depth_raw, depth_gt=f.depth_gt, camera=f.camera)
+    rec3 = write_frame_files(
+        tmp_path / "copy",
+        scene="s0",
+        view="v0",
+        split="train",
+        domain="synthetic",
+        rgb=f.rgb,
+        depth_raw=f.depth_raw,
+        depth_gt=f.depth_gt,
+        camera=f.camera,
+    )
     for key in ("rgb", "depth_raw", "depth_gt"):
-        assert (tmp_path / "copy" / rec3.paths[key]).read_bytes() == (tmp_path / rec.paths[key]).read_bytes()
+        assert (tmp_path / "copy" / rec3.paths[key]).read_bytes() == (
+            tmp_path / rec.paths[key]
+        ).read_bytes()
 
 
 def test_corrupt_png_names_the_file(tmp_path):
@@ -121,8 +141,17 @@ def test_writer_refuses_depth_the_scale_cannot_hold(tmp_path):
     gt = gt_u * 1e-4
     gt[0, 0] = 6.6
     with pytest.raises(ValueError, match="exceeds 6.5535 m"):
-        write_frame_files(tmp_path, scene="s", view="v", split="train", domain="synthetic",
-                          rgb=rgb, depth_raw=gt, depth_gt=gt, camera=_camera())
+        write_frame_files(
+            tmp_path,
+            scene="s",
+            view="v",
+            split="train",
+            domain="synthetic",
+            rgb=rgb,
+            depth_raw=gt,
+            depth_gt=gt,
+            camera=_camera(),
+        )
     gt[0, 0] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
         encode_depth(gt, 1e-4)

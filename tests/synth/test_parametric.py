@@ -62,10 +62,16 @@ def test_holes_lie_along_depth_discontinuities():
 
 
 def test_metal_near_the_mirror_direction_drops_out_and_diffuse_does_not():
-    depth = np.full((H, W), 0.8)  # a wall facing the camera: mirror direction = back to the projector
+    depth = np.full(
+        (H, W), 0.8
+    )  # a wall facing the camera: mirror direction = back to the projector
     cfg = ParametricConfig(edge_band_px=0.0)
-    metal = degrade(_passes(depth, metallic=1.0, roughness=0.05), _sensor(), cfg, np.random.default_rng(2))
-    diffuse = degrade(_passes(depth, metallic=0.0, roughness=0.05), _sensor(), cfg, np.random.default_rng(2))
+    metal = degrade(
+        _passes(depth, metallic=1.0, roughness=0.05), _sensor(), cfg, np.random.default_rng(2)
+    )
+    diffuse = degrade(
+        _passes(depth, metallic=0.0, roughness=0.05), _sensor(), cfg, np.random.default_rng(2)
+    )
     from realdata.camera import pixel_rays
 
     rays = pixel_rays(INTR)
@@ -77,7 +83,9 @@ def test_metal_near_the_mirror_direction_drops_out_and_diffuse_does_not():
     # a tilted metal wall, mirror direction away from all sources: far fewer holes
     n = np.zeros((H, W, 3))
     n[..., 0], n[..., 2] = np.sin(np.deg2rad(40)), -np.cos(np.deg2rad(40))
-    tilted = degrade(_passes(depth, n, metallic=1.0, roughness=0.6), _sensor(), cfg, np.random.default_rng(2))
+    tilted = degrade(
+        _passes(depth, n, metallic=1.0, roughness=0.6), _sensor(), cfg, np.random.default_rng(2)
+    )
     assert (tilted[centre] == 0).mean() < 0.5 * (metal[centre] == 0).mean()
 
 
@@ -85,19 +93,40 @@ def test_grazing_angles_drop_out():
     depth = np.full((H, W), 0.8)
     n = np.zeros((H, W, 3))
     n[..., 0], n[..., 2] = np.sin(np.deg2rad(87)), -np.cos(np.deg2rad(87))
-    out = degrade(_passes(depth, n), _sensor(), ParametricConfig(edge_band_px=0.0), np.random.default_rng(3))
-    centre = np.s_[H // 2 - 5 : H // 2 + 5, W // 2 - 5 : W // 2 + 5]  # view ray ~ optical axis: 87 deg
+    out = degrade(
+        _passes(depth, n), _sensor(), ParametricConfig(edge_band_px=0.0), np.random.default_rng(3)
+    )
+    centre = np.s_[
+        H // 2 - 5 : H // 2 + 5, W // 2 - 5 : W // 2 + 5
+    ]  # view ray ~ optical axis: 87 deg
     assert (out[centre] == 0).mean() > 0.7
-    front = degrade(_passes(depth), _sensor(), ParametricConfig(edge_band_px=0.0), np.random.default_rng(3))
+    front = degrade(
+        _passes(depth), _sensor(), ParametricConfig(edge_band_px=0.0), np.random.default_rng(3)
+    )
     assert (front[centre] == 0).mean() < 0.05
 
 
 def test_same_generator_seed_same_output_and_range_limits():
     depth = np.full((H, W), 1.0)
     depth[:, :10] = 0.2  # nearer than min range
-    a = degrade(_passes(depth, metallic=1.0, roughness=0.1), _sensor(), ParametricConfig(), np.random.default_rng(4))
-    b = degrade(_passes(depth, metallic=1.0, roughness=0.1), _sensor(), ParametricConfig(), np.random.default_rng(4))
-    c = degrade(_passes(depth, metallic=1.0, roughness=0.1), _sensor(), ParametricConfig(), np.random.default_rng(5))
+    a = degrade(
+        _passes(depth, metallic=1.0, roughness=0.1),
+        _sensor(),
+        ParametricConfig(),
+        np.random.default_rng(4),
+    )
+    b = degrade(
+        _passes(depth, metallic=1.0, roughness=0.1),
+        _sensor(),
+        ParametricConfig(),
+        np.random.default_rng(4),
+    )
+    c = degrade(
+        _passes(depth, metallic=1.0, roughness=0.1),
+        _sensor(),
+        ParametricConfig(),
+        np.random.default_rng(5),
+    )
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
     assert not a[:, :10].any()

@@ -26,21 +26,15 @@ def test_scene_has_parts_resting_on_the_table_without_overlap_and_four_views():
         spec = sample_scene(cfg, 0, k)
         assert len(spec.views) >= 4
         assert cfg.parts.count[0] <= len(spec.objects) <= cfg.parts.count[1]
-        footprints = []
+        meshes = []
         for obj in spec.objects:
             mesh = build_part(obj.mesh.kind, obj.mesh.params)
             mesh.apply_transform(np.asarray(obj.T_world_obj))
             assert mesh.bounds[0, 2] == pytest.approx(0.0, abs=1e-6)  # resting on z = 0
-            footprints.append(mesh.bounds[:, :2])
-        for i in range(len(footprints)):
-            for j in range(i + 1, len(footprints)):
-                (a0, a1), (b0, b1) = footprints[i], footprints[j]
-                # bounding circles are kept apart, so the boxes may touch but the meshes do not meet
-                ma = build_part(spec.objects[i].mesh.kind, spec.objects[i].mesh.params)
-                mb = build_part(spec.objects[j].mesh.kind, spec.objects[j].mesh.params)
-                ma.apply_transform(np.asarray(spec.objects[i].T_world_obj))
-                mb.apply_transform(np.asarray(spec.objects[j].T_world_obj))
-                inter = trimesh.boolean.intersection([ma, mb], engine="manifold")
+            meshes.append(mesh)
+        for i in range(len(meshes)):
+            for j in range(i + 1, len(meshes)):
+                inter = trimesh.boolean.intersection([meshes[i], meshes[j]], engine="manifold")
                 assert inter.is_empty or inter.volume < 1e-12
         for v in spec.views:
             T = np.asarray(v.T_world_cam)
