@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from model.data import FrameDataset, collate, hflip, random_crop
-from model.losses import masked_l1
+from model.losses import LossConfig, completion_loss
 from model.network import DepthCompletionNet, ModelConfig
 from realdata import __version__
 from realdata.config import from_dict, to_dict, write_resolved
@@ -48,6 +48,7 @@ class TrainConfig:
 
     model: ModelConfig = field(default_factory=ModelConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
     seed: int = 0
     """Seed of initialisation and batch order."""
     hflip: bool = True
@@ -170,7 +171,7 @@ def train(
             batch = collate(samples)
             batch = {k: v.to(dev, non_blocking=True) for k, v in batch.items()}
             pred = net(batch["rgb"], batch["fill"], batch["mask"])
-            loss = masked_l1(pred, batch["depth_gt"])
+            loss = completion_loss(cfg.loss, pred, batch)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.optim.grad_clip > 0:

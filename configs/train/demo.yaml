@@ -14,6 +14,6 @@ model:
 optim:
   steps: 500
   batch_size: 8
-  lr: 0.001
+  lr: 0.0003
   weight_decay: 0.0001
   warmup_steps: 20

@@ -41,3 +41,15 @@ def test_nearest_fill_and_masked_l1():
     pred = torch.tensor([[[[1.0, 2.0, 3.0]]]])
     gt = torch.tensor([[[[1.5, 0.0, 2.0]]]])
     assert float(masked_l1(pred, gt)) == pytest.approx(0.75)
+
+
+def test_hole_weight_weighs_pixels_without_measured_depth():
+    import torch
+
+    from model.losses import LossConfig, completion_loss
+
+    pred = torch.tensor([[[[1.0, 1.0]]]])
+    batch = {"depth_gt": torch.tensor([[[[2.0, 4.0]]]]), "mask": torch.tensor([[[[1.0, 0.0]]]])}
+    assert float(completion_loss(LossConfig(), pred, batch)) == pytest.approx(2.0)
+    # (1 * 1 + 3 * 3) / (1 + 3)
+    assert float(completion_loss(LossConfig(hole_weight=3.0), pred, batch)) == pytest.approx(2.5)
