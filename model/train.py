@@ -120,6 +120,13 @@ def train(
     """
     out = Path(out)
     dev = resolve_device(device)
+    ckpt_path = out / "checkpoints" / "last.pt"
+    ckpt = load_checkpoint(ckpt_path, dev) if ckpt_path.exists() else None
+    if ckpt is not None and ckpt.get("train_config") != to_dict(cfg):
+        raise ValueError(
+            f"{ckpt_path}: this run folder holds a run with another config "
+            f"(see {out / 'config.yaml'}); resume with the same config or use a new --out"
+        )
     dataset = FrameDataset(data, split="train")
     write_resolved(
         cfg,
@@ -130,11 +137,9 @@ def train(
     net = DepthCompletionNet(cfg.model).to(dev)
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: _lr_factor(s, cfg.optim))
-    ckpt_path = out / "checkpoints" / "last.pt"
     log_path = out / "log.jsonl"
     step = 0
-    if ckpt_path.exists():
-        ckpt = load_checkpoint(ckpt_path, dev)
+    if ckpt is not None:
         net.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
         sched.load_state_dict(ckpt["scheduler"])
@@ -150,6 +155,7 @@ def train(
                 "optimizer": opt.state_dict(),
                 "scheduler": sched.state_dict(),
                 "model_config": to_dict(cfg.model),
+                "train_config": to_dict(cfg),
                 "package_version": __version__,
             },
             ckpt_path,

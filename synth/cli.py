@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from realdata.config import ConfigError, load_config
+from realdata.frames import FrameError
 
 
 def _load(args: argparse.Namespace):
@@ -86,6 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ConfigError as err:
         print(f"synth: config error: {err}", file=sys.stderr)
+        return 2
+    except FrameError as err:
+        print(f"synth {args.command}: {err}", file=sys.stderr)
         return 2
 
 

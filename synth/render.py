@@ -31,7 +31,9 @@ from realdata.config import to_dict, write_resolved
 from realdata.frames import (
     SYNTHETIC_DEPTH_SCALE,
     DatasetWriter,
+    FrameError,
     FrameRecord,
+    read_dataset_meta,
     write_frame_files,
     write_scene_json,
 )
@@ -173,6 +175,15 @@ def render_batch(
         "seed": seed,
         "config": to_dict(cfg),
     }
+    meta_path = out / "dataset.json"
+    if meta_path.exists():
+        old = read_dataset_meta(out).get("generator", {})
+        if (old.get("seed"), old.get("config")) != (seed, generator["config"]):
+            raise FrameError(
+                meta_path,
+                "this dataset was made with another seed or config; resuming into it would mix "
+                "batches: use the same --seed and --config, or a new --out",
+            )
     writer = DatasetWriter(
         out, name=cfg.name, domain="synthetic", generator=generator, licence="CC0-1.0"
     )

@@ -54,6 +54,9 @@ def test_render_check_train_evaluate_end_to_end(tmp_path):
     # a rerun resumes: nothing left to render
     again = render(data, "1")
     assert again["rendered"] == 0 and again["skipped"] == 2
+    other_seed = run("synth", "render", "--config", "configs/synth/tiny.yaml", "--out", str(data),
+                     "--scenes", "2", "--seed", "4", ok=False)  # fmt: skip
+    assert other_seed.returncode == 2 and "another seed or config" in other_seed.stderr
     # the same scenes rendered in this process give the same geometry passes
     inproc = tmp_path / "inproc"
     render(inproc, "0")

@@ -73,3 +73,9 @@ def test_broken_frame_is_reported_and_skipped(toy_dataset, tmp_path, capsys):
     ds = FrameDataset(toy_dataset, split="train")
     assert len(ds) == 3 and ds.skipped[0][0] == "scene_000/view_00"
     assert str(bad) in capsys.readouterr().err
+
+
+def test_resuming_with_another_config_is_refused(toy_dataset, tmp_path):
+    train(_cfg(2), toy_dataset, tmp_path / "run", device="cpu")
+    with pytest.raises(ValueError, match="holds a run with another config"):
+        train(_cfg(3), toy_dataset, tmp_path / "run", device="cpu")
