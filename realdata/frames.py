@@ -19,6 +19,7 @@ writer repairs what it left. The reader validates every file it opens and raises
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import sys
@@ -351,13 +352,12 @@ class DatasetWriter:
         self._ids = {r.id for r in read_manifest(self.root)}
 
     def _repair_manifest(self) -> None:
-        if not self.manifest.exists():
-            self.manifest.touch()
-            return
-        data = self.manifest.read_bytes()
-        if data and not data.endswith(b"\n"):
-            keep = data[: data.rfind(b"\n") + 1]
-            atomic_write_bytes(self.manifest, keep)
+        self.manifest.touch()
+        with open(self.manifest, "rb+") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)  # shards may share a dataset
+            data = f.read()
+            if data and not data.endswith(b"\n"):
+                f.truncate(data.rfind(b"\n") + 1)
 
     def has(self, frame_id: str) -> bool:
         """Whether a complete frame with this id is already in the manifest."""
@@ -371,6 +371,7 @@ class DatasetWriter:
         for r in new:
             _check_record_paths(self.root, r, self.manifest)
         with open(self.manifest, "a") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)
             f.write("".join(r.to_json() + "\n" for r in new))
             f.flush()
             os.fsync(f.fileno())

@@ -18,15 +18,25 @@ def _load(args: argparse.Namespace):
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from synth.render import render_batch
+    from synth.render import parse_shard, render_batch
 
     cfg = _load(args)
-    summary = render_batch(cfg, args.out, scenes=args.scenes, seed=args.seed, workers=args.workers)
+    summary = render_batch(
+        cfg,
+        args.out,
+        scenes=args.scenes,
+        seed=args.seed,
+        workers=args.workers,
+        shard=parse_shard(args.shard),
+        ray_address=args.ray,
+        timeout_s=args.timeout,
+        retries=args.retries,
+    )
     print(json.dumps({k: v for k, v in summary.items()}, indent=1))
     if summary["failed"]:
         print(
             f"{len(summary['failed'])} scene(s) failed and were skipped "
-            f"(see {Path(args.out) / 'errors.jsonl'}); completed scenes are kept "
+            f"(see {Path(args.out) / 'failures.jsonl'}); completed scenes are kept "
             "and a rerun retries the failed ones",
             file=sys.stderr,
         )
@@ -74,6 +84,22 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         help="worker processes, one scene each at a time (0 = in process)",
     )
+    r.add_argument(
+        "--shard",
+        default="0/1",
+        metavar="i/N",
+        help="render only scenes k with k %% N == i (shards may share --out)",
+    )
+    r.add_argument(
+        "--ray",
+        default=None,
+        metavar="auto|ADDRESS",
+        help="run one Ray task per scene: 'auto' starts a local cluster, or a cluster address",
+    )
+    r.add_argument("--timeout", type=float, default=1800.0, help="time limit of one scene, seconds")
+    r.add_argument(
+        "--retries", type=int, default=1, help="retries of a failed scene before it is skipped"
+    )
     r.set_defaults(func=cmd_render)
     s = sub.add_parser("sample", help="write the SceneSpec JSON of each scene without rendering")
     common(s)
@@ -88,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as err:
         print(f"synth: config error: {err}", file=sys.stderr)
         return 2
-    except FrameError as err:
+    except (FrameError, ValueError) as err:
         print(f"synth {args.command}: {err}", file=sys.stderr)
         return 2
 

@@ -4,21 +4,20 @@ For each scene index ``k``: draw the SceneSpec from (config, seed, k), render it
 Blender, degrade each view's true depth with the artifact model (generator from
 ``(seed, k, view)``), write the frames. Worker processes write a scene's files; the parent
 alone appends to ``frames.jsonl``. A scene whose frames are all in the manifest is skipped,
-so a killed batch resumes where it stopped; a scene that fails is reported (stderr and
-``errors.jsonl``) and skipped, and the next run retries it.
+so a killed batch resumes where it stopped. A scene that fails (an exception, a crashed or
+hung Blender process) is retried once, then reported on stderr and in ``failures.jsonl`` and
+skipped; the batch completes, and the next run tries the failed scenes again.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
-import multiprocessing
 import os
 import sys
 import tempfile
 import time
-import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -42,6 +41,7 @@ from synth.artifacts.parametric import ParametricConfig, degrade
 from synth.blender import BlenderConfig, ViewPasses, render_scene
 from synth.sampler import SceneConfig, sample_scene
 from synth.scenes import SceneSpec
+from synth.scheduler import InlineBackend, ProcessBackend, RayBackend, run_jobs
 
 
 @dataclass(frozen=True)
@@ -151,18 +151,86 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
     return records
 
 
-def _job(cfg: SynthConfig, out: str, seed: int, index: int) -> tuple[int, list[FrameRecord], float]:
-    t0 = time.perf_counter()
-    return index, render_one_scene(cfg, out, seed, index), time.perf_counter() - t0
+def _scene_job(cfg: SynthConfig, out: str, seed: int, index: int) -> list[FrameRecord]:
+    return render_one_scene(cfg, out, seed, index)
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """``"i/N"`` -> (i, N) with 0 <= i < N: this shard renders the indices k with k % N == i."""
+    try:
+        i, n = (int(x) for x in text.split("/"))
+    except ValueError as err:
+        raise ValueError(f"--shard {text!r}: expected i/N, e.g. 0/4") from err
+    if not (n >= 1 and 0 <= i < n):
+        raise ValueError(f"--shard {text!r}: need 0 <= i < N")
+    return i, n
+
+
+class Progress:
+    """Scenes done, frames, frames/min and ETA on stderr: one line updated in place on a
+    terminal, one line per scene otherwise."""
+
+    def __init__(self, total: int, stream=None):
+        self.total, self.stream = total, stream or sys.stderr
+        self.done = self.frames = 0
+        self.t0 = time.perf_counter()
+        self.tty = self.stream.isatty()
+
+    def update(self, scenes: int = 0, frames: int = 0, note: str = "") -> None:
+        self.done += scenes
+        self.frames += frames
+        dt = time.perf_counter() - self.t0
+        rate = self.frames / dt * 60 if dt > 0 else 0.0
+        eta = dt / self.done * (self.total - self.done) if self.done else float("nan")
+        width = 24
+        filled = int(width * self.done / max(self.total, 1))
+        line = (
+            f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} scenes "
+            f"{self.frames} frames {rate:.1f} frames/min ETA {_fmt_s(eta)}"
+        )
+        if note:
+            line += f"  {note}"
+        if self.tty:
+            print("\r" + line, end="", file=self.stream, flush=True)
+        else:
+            print(line, file=self.stream, flush=True)
+
+    def warn(self, text: str) -> None:
+        print(("\n" if self.tty else "") + text, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.tty:
+            print(file=self.stream)
+
+
+def _fmt_s(s: float) -> str:
+    if s != s:  # NaN
+        return "--"
+    m, sec = divmod(int(round(s)), 60)
+    return f"{m}m{sec:02d}s" if m else f"{sec}s"
 
 
 def render_batch(
-    cfg: SynthConfig, out: str | Path, scenes: int, seed: int, workers: int = 1
+    cfg: SynthConfig,
+    out: str | Path,
+    scenes: int,
+    seed: int,
+    workers: int = 1,
+    shard: tuple[int, int] = (0, 1),
+    ray_address: str | None = None,
+    timeout_s: float = 1800.0,
+    retries: int = 1,
 ) -> dict:
-    """Render scenes ``0..scenes-1`` of the batch ``seed`` into the dataset ``out``.
+    """Render the scenes ``k < scenes`` with ``k % N == i`` (shard ``i/N``) into ``out``.
 
     Args:
-        workers: worker processes (each renders one scene at a time); 0 = this process.
+        workers: worker processes, each rendering one scene at a time; 0 = this process (no
+            time limit); with ``ray_address``, the number of concurrent Ray tasks.
+        shard: (i, N); shards may write to the same ``out`` at the same time.
+        ray_address: ``"auto"`` (a local Ray cluster) or a cluster address; None = no Ray.
+        timeout_s: time limit of one scene, seconds.
+        retries: how often a failed scene (exception, crash, time-out) is tried again before
+            it is recorded in ``failures.jsonl`` and skipped.
 
     Returns:
         ``{"rendered", "skipped", "failed": [{index, error}], "frames", "seconds"}``.
@@ -188,47 +256,41 @@ def render_batch(
         out, name=cfg.name, domain="synthetic", generator=generator, licence="CC0-1.0"
     )
     write_resolved(cfg, out / "config.yaml", {"package_version": __version__, "seed": seed})
-    todo = []
-    for k in range(scenes):
-        ids = [f"scene_{k:06d}/view_{v:02d}" for v in range(cfg.scene.rig.views)]
-        if not all(writer.has(i) for i in ids):
-            todo.append(k)
-    summary = {"rendered": 0, "skipped": scenes - len(todo), "failed": [], "frames": 0}
-    errors_path = out / "errors.jsonl"
-
-    def done(index: int, records: list[FrameRecord], seconds: float) -> None:
-        writer.add(records)
-        summary["rendered"] += 1
-        summary["frames"] += len(records)
-        print(f"scene {index:6d}: {len(records)} frames in {seconds:.1f} s", file=sys.stderr)
-
-    def failed(index: int, err: BaseException) -> None:
-        msg = "".join(traceback.format_exception_only(type(err), err)).strip()
-        summary["failed"].append({"index": index, "error": msg})
-        print(f"scene {index:6d}: FAILED, skipped: {msg}", file=sys.stderr)
-        with open(errors_path, "a") as f:
-            f.write(json.dumps({"scene": f"scene_{index:06d}", "seed": seed, "error": msg}) + "\n")
-
-    if workers <= 0:
-        for k in todo:
-            try:
-                done(*_job(cfg, str(out), seed, k))
-            except Exception as err:  # a broken scene is reported and skipped
-                failed(k, err)
-    elif todo:
-        per_worker = dataclasses.replace(
-            cfg,
-            render=dataclasses.replace(
-                cfg.render, threads=cfg.render.threads or max(1, (os.cpu_count() or 1) // workers)
-            ),
-        )
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {pool.submit(_job, per_worker, str(out), seed, k): k for k in todo}
-            for fut in as_completed(futures):
-                try:
-                    done(*fut.result())
-                except Exception as err:
-                    failed(futures[fut], err)
+    shard_i, shard_n = shard
+    indices = [k for k in range(scenes) if k % shard_n == shard_i]
+    todo = [
+        k
+        for k in indices
+        if not all(writer.has(f"scene_{k:06d}/view_{v:02d}") for v in range(cfg.scene.rig.views))
+    ]
+    summary = {"rendered": 0, "skipped": len(indices) - len(todo), "failed": [], "frames": 0}
+    failures_path = out / "failures.jsonl"
+    progress = Progress(len(todo))
+    threads = cfg.render.threads or max(1, (os.cpu_count() or 1) // max(workers, 1))
+    per_worker = dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, threads=threads))
+    job = functools.partial(_scene_job, per_worker, str(out), seed)
+    if ray_address is not None:
+        backend = RayBackend(job, ray_address, max(workers, 1), threads, timeout_s)
+    elif workers <= 0:
+        backend = InlineBackend(functools.partial(_scene_job, cfg, str(out), seed))
+    else:
+        backend = ProcessBackend(job, min(workers, max(len(todo), 1)), timeout_s)
+    for res in run_jobs(backend, todo, retries=retries):
+        name = f"scene_{res.index:06d}"
+        if res.ok:
+            writer.add(res.value)
+            summary["rendered"] += 1
+            summary["frames"] += len(res.value)
+            progress.update(1, len(res.value), f"{name} {res.seconds:.1f} s")
+        elif res.attempt <= retries:
+            progress.warn(f"{name}: attempt {res.attempt} failed, retrying: {res.error}")
+        else:
+            summary["failed"].append({"index": res.index, "error": res.error})
+            progress.warn(f"{name}: FAILED after {res.attempt} attempts, skipped: {res.error}")
+            progress.update(1, 0)
+            record = {"scene": name, "seed": seed, "attempts": res.attempt, "error": res.error}
+            with open(failures_path, "a") as f:
+                f.write(json.dumps(record) + "\n")
+    progress.close()
     summary["seconds"] = time.perf_counter() - t0
     return summary

@@ -31,15 +31,65 @@ def test_broken_scene_is_reported_skipped_and_retried(tmp_path, monkeypatch, cap
     monkeypatch.setattr(render_mod, "render_scene", failing)
     summary = render_batch(cfg, tmp_path, scenes=3, seed=0, workers=0)
     assert summary["rendered"] == 2 and [f["index"] for f in summary["failed"]] == [1]
-    assert (
-        "scene      1: FAILED, skipped: RuntimeError: simulated Blender crash"
-        in capsys.readouterr().err
-    )
-    errors = [json.loads(ln) for ln in (tmp_path / "errors.jsonl").read_text().splitlines()]
+    err = capsys.readouterr().err
+    assert "scene_000001: attempt 1 failed, retrying: RuntimeError: simulated Blender crash" in err
+    assert "scene_000001: FAILED after 2 attempts, skipped" in err
+    errors = [json.loads(ln) for ln in (tmp_path / "failures.jsonl").read_text().splitlines()]
     assert errors[0]["scene"] == "scene_000001" and "simulated" in errors[0]["error"]
+    assert errors[0]["attempts"] == 2
     assert {r.scene for r in read_manifest(tmp_path)} == {"scene_000000", "scene_000002"}
 
     monkeypatch.setattr(render_mod, "render_scene", real_render)
     again = render_batch(cfg, tmp_path, scenes=3, seed=0, workers=0)
     assert again["rendered"] == 1 and again["skipped"] == 2 and not again["failed"]
     assert len(read_manifest(tmp_path)) == 12
+
+
+def _frame_bytes(root, names=("depth_gt.png", "instance.png", "rgb.png", "depth_raw.png")):
+    out = {}
+    for rec in read_manifest(root):
+        for key in ("depth_gt", "instance", "rgb", "depth_raw"):
+            out[(rec.id, key)] = (root / rec.paths[key]).read_bytes()
+        out[(rec.scene, "scene.json")] = (root / "scenes" / rec.scene / "scene.json").read_bytes()
+    return out
+
+
+@pytest.mark.blender
+def test_crashed_and_hung_workers_are_retried_then_recorded(tmp_path, monkeypatch, capsys):
+    cfg = load_config(SynthConfig, "configs/synth/tiny.yaml")
+    monkeypatch.setenv("METALDEPTH_FAULT_SCENES", "1:crash,2:hang")
+    summary = render_batch(cfg, tmp_path, scenes=3, seed=0, workers=2, timeout_s=8)
+    err = capsys.readouterr().err
+    assert summary["rendered"] == 1 and sorted(f["index"] for f in summary["failed"]) == [1, 2]
+    assert "scene_000001: attempt 1 failed, retrying: worker process died" in err
+    assert "scene_000002: FAILED after 2 attempts, skipped: timed out after 8 s" in err
+    failures = {
+        json.loads(ln)["scene"] for ln in (tmp_path / "failures.jsonl").read_text().splitlines()
+    }
+    assert failures == {"scene_000001", "scene_000002"}
+    assert {r.scene for r in read_manifest(tmp_path)} == {"scene_000000"}
+
+
+@pytest.mark.blender
+def test_shards_and_worker_counts_give_the_same_batch(tmp_path):
+    cfg = load_config(SynthConfig, "configs/synth/tiny.yaml")
+    render_batch(cfg, tmp_path / "one", scenes=4, seed=5, workers=1)
+    for i in range(2):  # two shards into one folder
+        render_batch(cfg, tmp_path / "sharded", scenes=4, seed=5, workers=2, shard=(i, 2))
+    a, b = _frame_bytes(tmp_path / "one"), _frame_bytes(tmp_path / "sharded")
+    assert len(a) == 4 * 4 * 4 + 4 and a == b
+
+
+@pytest.mark.blender
+def test_ray_local_cluster_renders_the_same_batch_as_the_process_pool(tmp_path):
+    ray = pytest.importorskip("ray")
+    cfg = load_config(SynthConfig, "configs/synth/tiny.yaml")
+    render_batch(cfg, tmp_path / "pool", scenes=2, seed=9, workers=2)
+    try:
+        summary = render_batch(
+            cfg, tmp_path / "ray", scenes=2, seed=9, workers=2, ray_address="auto"
+        )
+    finally:
+        ray.shutdown()
+    assert summary["rendered"] == 2 and not summary["failed"]
+    assert _frame_bytes(tmp_path / "pool") == _frame_bytes(tmp_path / "ray")
