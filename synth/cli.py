@@ -57,6 +57,15 @@ def cmd_sample(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_preview(args: argparse.Namespace) -> int:
+    from synth.preview import write_contact_sheet
+
+    cfg = _load(args)
+    path = write_contact_sheet(cfg, args.out, seed=args.seed, scenes=args.scenes)
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="synth", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -104,6 +113,15 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("sample", help="write the SceneSpec JSON of each scene without rendering")
     common(s)
     s.set_defaults(func=cmd_sample)
+    pv = sub.add_parser("preview", help="render a contact sheet (PNG) of random scenes")
+    pv.add_argument("--config", type=Path, help="YAML preset of SynthConfig")
+    pv.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    pv.add_argument("--scenes", type=int, default=16, help="number of scenes (tiles)")
+    pv.add_argument("--seed", type=int, default=0, help="batch seed")
+    pv.add_argument(
+        "--set", nargs="*", default=[], metavar="KEY=VALUE", help="dotted config overrides"
+    )
+    pv.set_defaults(func=cmd_preview)
     return p
 
 
