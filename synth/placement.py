@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import functools
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
-from synth.parts import build_part, sample_params
+from synth.cad import scan_cad_folder
+from synth.parts import build_mesh, sample_params
 from synth.scenes import MeshSpec, matrix4
 
 
@@ -23,6 +26,11 @@ class PartsConfig:
     """Material presets to draw from, uniformly (see ``synth.materials.MATERIAL_PRESETS``)."""
     spread_m: float = 0.15
     """Radius of the disc on the table in which part centres are placed, metres."""
+    cad_folder: str = ""
+    """A folder of the user's STL/OBJ/PLY/GLB parts; each file joins ``families`` as one more
+    choice ("" = none). Bad files are reported on stderr and left out."""
+    cad_units_m: float = 0.001
+    """Metres per unit of the CAD files (0.001 = millimetres)."""
 
 
 def resting_pose(mesh: trimesh.Trimesh, rng: np.random.Generator) -> np.ndarray:
@@ -50,6 +58,17 @@ def free_spot(
     return None
 
 
+@functools.lru_cache(maxsize=8)
+def cad_parts(folder: str, units_m: float) -> tuple[MeshSpec, ...]:
+    """The MeshSpecs of the good CAD files of ``folder`` (sorted); bad files are reported."""
+    if not folder:
+        return ()
+    scan = scan_cad_folder(folder, units_m)
+    for _path, msg in scan.errors:
+        print(f"skipping CAD file: {msg}", file=sys.stderr)
+    return tuple(scan.mesh_specs())
+
+
 def place_parts(
     cfg: PartsConfig, rng: np.random.Generator, on_placed=None
 ) -> list[tuple[MeshSpec, tuple]]:
@@ -60,12 +79,15 @@ def place_parts(
     is left out: a scene has fewer parts, never overlapping ones.
     """
     n = int(rng.integers(cfg.count[0], cfg.count[1] + 1))
+    choices: list[str | MeshSpec] = [*cfg.families, *cad_parts(cfg.cad_folder, cfg.cad_units_m)]
     placed: list[tuple[np.ndarray, float]] = []
     out = []
     for _ in range(n):
-        kind = cfg.families[int(rng.integers(len(cfg.families)))]
-        params = sample_params(kind, rng)
-        mesh = build_part(kind, params)
+        choice = choices[int(rng.integers(len(choices)))]
+        spec = (
+            choice if isinstance(choice, MeshSpec) else MeshSpec(choice, sample_params(choice, rng))
+        )
+        mesh = build_mesh(spec)
         T = resting_pose(mesh, rng)
         xy = trimesh.transform_points(mesh.vertices, T)[:, :2]
         radius = float(np.linalg.norm(xy, axis=1).max())
@@ -75,7 +97,6 @@ def place_parts(
         placed.append((c, radius))
         T = T.copy()
         T[:2, 3] += c
-        spec = MeshSpec(kind, params)
         out.append((spec, matrix4(T)))
         if on_placed is not None:
             on_placed(spec)

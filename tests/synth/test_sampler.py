@@ -54,3 +54,18 @@ def test_every_part_family_is_watertight_over_its_ranges(kind):
 def test_unknown_family_in_config_is_an_error():
     with pytest.raises(ConfigError, match="unknown part family 'sprocket'"):
         from_dict(SceneConfig, {"parts": {"families": ["sprocket"]}}, "test.yaml")
+
+
+def test_cad_folder_parts_join_the_scenes_and_bad_files_are_reported(tmp_path, capsys):
+    trimesh.creation.box((40.0, 30.0, 20.0)).export(tmp_path / "block.stl")  # millimetres
+    (tmp_path / "broken.stl").write_bytes(b"")
+    cfg = from_dict(
+        SceneConfig,
+        {"parts": {"families": ["washer"], "count": [4, 4], "cad_folder": str(tmp_path)}},
+        "test",
+    )
+    kinds = [o.mesh.kind for k in range(3) for o in sample_scene(cfg, 0, k).objects]
+    assert "cad" in kinds and "washer" in kinds
+    cad = next(o for k in range(3) for o in sample_scene(cfg, 0, k).objects if o.mesh.kind == "cad")
+    assert cad.mesh.path.endswith("block.stl") and cad.mesh.params == {"units_m": 0.001}
+    assert "broken.stl" in capsys.readouterr().err
