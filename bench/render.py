@@ -68,7 +68,8 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        summary = render_batch(cfg, Path(tmp) / "data", scenes=args.scenes, seed=args.seed, workers=1)
+        data = Path(tmp) / "data"
+        summary = render_batch(cfg, data, scenes=args.scenes, seed=args.seed, workers=1)
         full_s = time.perf_counter() - t0
     if summary["failed"]:
         raise SystemExit(f"render failed: {summary['failed']}")
@@ -96,7 +97,8 @@ def main() -> int:
         "|---|---:|",
         f"| `synth render` views/min (640x360, {cfg.render.samples} spp, all passes, 1 worker) "
         f"| {result['full_views_per_min']:.1f} |",
-        f"| bare `bpy.ops.render.render` views/min, same scenes | {result['bare_views_per_min']:.1f} |",
+        f"| bare `bpy.ops.render.render` views/min, same scenes "
+        f"| {result['bare_views_per_min']:.1f} |",
         f"| overhead ratio full / bare (goal <= 1.3) | {result['overhead_ratio']:.2f} |",
         f"| peak RSS of the worker process | {worker_peak_mib:.0f} MiB |",
     ]

@@ -1,5 +1,14 @@
 """Blender (Cycles) backend: RGB, true depth, normals and instance ids of a SceneSpec.
 
+Materials are principled BSDFs with the spec's colour, metallic, roughness, anisotropy
+(Blender's default tangent: circles about the mesh's own z axis) and clear coat; a table
+texture is a small procedural node graph (noise, checker, voronoi) over the table's object
+coordinates that mixes two colours; the world is a uniform white light of strength
+``ambient`` plus, when ``environment.hdri`` is set, an equirectangular HDRI (one of the
+studio HDRIs shipped in bpy's ``datafiles/studiolights/world``, or a path) turned about z.
+Every parameter comes from the spec; a neutral value (anisotropy 0, coat 0, texture
+``none``, no HDRI) leaves Blender's node graph exactly as without the feature.
+
 Each view is rendered by Cycles into a multilayer EXR in a work folder (in background mode
 Blender's Render Result holds no pixels), read back with the ``OpenEXR`` package and
 converted to the project's conventions (DESIGN.md): depth is z along the optical axis in
@@ -20,6 +29,7 @@ every call starts from an empty factory scene, so it can be called repeatedly.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -31,8 +41,15 @@ import trimesh
 
 from realdata.camera import Intrinsics, look_at, pixel_rays
 from synth._bpy import import_bpy
-from synth.parts import build_part
-from synth.scenes import LightSpec, MaterialSpec, SceneSpec, ViewSpec
+from synth.parts import build_mesh
+from synth.scenes import (
+    EnvironmentSpec,
+    LightSpec,
+    MaterialSpec,
+    SceneSpec,
+    TextureSpec,
+    ViewSpec,
+)
 
 # Camera near and far clip planes, metres.
 CLIP_START = 0.05
@@ -42,6 +59,9 @@ SENSOR_WIDTH_MM = 36.0
 # OpenCV camera axes (x right, y down, z forward) -> Blender's (x right, y up, looks down -z).
 CV_TO_BLENDER = np.diag([1.0, -1.0, -1.0, 1.0])
 GPU_BACKENDS = ("OPTIX", "CUDA", "HIP", "METAL", "ONEAPI")
+PLAIN = TextureSpec()
+# Resolution of the world's importance-sampling map when an HDRI lights the scene.
+HDRI_MAP_RESOLUTION = 512
 
 
 @dataclass(frozen=True)
@@ -104,18 +124,19 @@ def _render_scene(spec: SceneSpec, cfg: BlenderConfig, workdir: Path) -> dict[st
     workdir.mkdir(parents=True, exist_ok=True)
     scene = _new_scene(bpy, cfg)
 
-    materials: dict[MaterialSpec, object] = {}
+    materials: dict[tuple[MaterialSpec, TextureSpec], object] = {}
 
-    def material(m: MaterialSpec):
-        if m not in materials:
-            materials[m] = _material(bpy, m)
-        return materials[m]
+    def material(m: MaterialSpec, texture: TextureSpec = PLAIN):
+        if (m, texture) not in materials:
+            materials[m, texture] = _material(bpy, m, texture)
+        return materials[m, texture]
 
     table = trimesh.creation.box((spec.table.size[0], spec.table.size[1], spec.table.thickness))
     table.apply_translation((0.0, 0.0, -spec.table.thickness / 2))
-    _add_mesh(bpy, scene, "table", table, np.eye(4), material(spec.table.material), 0)
+    table_material = material(spec.table.material, spec.table.texture)
+    _add_mesh(bpy, scene, "table", table, np.eye(4), table_material, 0)
     for obj in spec.objects:
-        mesh = build_part(obj.mesh.kind, obj.mesh.params)
+        mesh = build_mesh(obj.mesh)
         _add_mesh(
             bpy,
             scene,
@@ -127,7 +148,7 @@ def _render_scene(spec: SceneSpec, cfg: BlenderConfig, workdir: Path) -> dict[st
         )
     for k, light in enumerate(spec.lights):
         _add_light(bpy, scene, f"light_{k:02d}", light)
-    _set_world(bpy, scene, spec.ambient)
+    _set_world(bpy, scene, spec.ambient, spec.environment)
 
     out = {}
     for view in spec.views:
@@ -231,14 +252,107 @@ def _set_device(bpy, scene, device: str) -> None:
     )
 
 
-def _material(bpy, m: MaterialSpec):
+def studio_hdri_dir() -> Path:
+    """The folder of the CC0 studio HDRIs that ship inside the bpy wheel."""
+    bpy = import_bpy()
+    found = bpy.utils.system_resource("DATAFILES", path="studiolights/world")
+    if not found:
+        raise FileNotFoundError("bpy has no datafiles/studiolights/world folder")
+    return Path(found)
+
+
+def hdri_path(name: str) -> Path:
+    """The image file of ``EnvironmentSpec.hdri``: a studio HDRI's file name, or a path."""
+    p = Path(name)
+    if len(p.parts) == 1 and not p.is_absolute():
+        folder = studio_hdri_dir()
+        if (folder / name).is_file():
+            return folder / name
+        known = sorted(q.name for q in folder.glob("*.exr"))
+        raise FileNotFoundError(f"HDRI {name!r} is not a bpy studio HDRI (known: {known})")
+    if not p.is_file():
+        raise FileNotFoundError(f"HDRI {name!r}: no such file")
+    return p
+
+
+def _material(bpy, m: MaterialSpec, texture: TextureSpec):
     mat = bpy.data.materials.new(m.name)
     # New materials in bpy 5.0 come with a Principled BSDF node tree (use_nodes is deprecated).
     bsdf = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     bsdf.inputs["Base Color"].default_value = (*m.base_color, 1.0)
     bsdf.inputs["Metallic"].default_value = m.metallic
     bsdf.inputs["Roughness"].default_value = m.roughness
+    # Only non-neutral values touch the node: anisotropy 0 / coat 0 is Blender's default BSDF.
+    if m.anisotropy > 0:
+        # The Tangent input stays unlinked: Cycles then uses a radial tangent about the
+        # object's z (generated coordinates), which needs no UV map.
+        bsdf.inputs["Anisotropic"].default_value = m.anisotropy
+        bsdf.inputs["Anisotropic Rotation"].default_value = m.anisotropic_rotation
+    if m.coat > 0:
+        bsdf.inputs["Coat Weight"].default_value = m.coat
+        bsdf.inputs["Coat Roughness"].default_value = m.coat_roughness
+    if texture.kind != "none":
+        color = _texture_color(mat.node_tree, texture, m.base_color)
+        mat.node_tree.links.new(color, bsdf.inputs["Base Color"])
     return mat
+
+
+def _socket(sockets, identifier: str):
+    """A node socket by identifier (the Mix node has several sockets of each name)."""
+    return next(s for s in sockets if s.identifier == identifier)
+
+
+def _texture_color(tree, tex: TextureSpec, base_color):
+    """Output socket of a colour mixing ``base_color`` and ``tex.color2`` by the pattern."""
+    nodes, links = tree.nodes, tree.links
+    coord = nodes.new("ShaderNodeTexCoord")  # Object: the table's own frame, metres
+    turn = nodes.new("ShaderNodeMapping")
+    turn.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(tex.rotation_deg))
+    links.new(coord.outputs["Object"], turn.inputs["Vector"])
+    scale = nodes.new("ShaderNodeMapping")  # p * scale + location, after the turn
+    s = tex.scale
+    links.new(turn.outputs["Vector"], scale.inputs["Vector"])
+    # The seed moves the checker by a fraction of a period; z = 0.5 keeps the top face
+    # (object z = 0) inside one layer of checker cells.
+    frac = (tex.seed % 1.0, (tex.seed * 0.6180339887) % 1.0, 0.5)
+    if tex.kind == "checker":
+        scale.inputs["Scale"].default_value = (s, s, s)
+        scale.inputs["Location"].default_value = frac
+        pattern = nodes.new("ShaderNodeTexChecker")
+        pattern.inputs["Scale"].default_value = 1.0
+        factor = pattern.outputs["Factor"]
+    elif tex.kind == "voronoi":
+        scale.inputs["Scale"].default_value = (s, s, s)
+        pattern = nodes.new("ShaderNodeTexVoronoi")
+        pattern.voronoi_dimensions = "4D"
+        pattern.inputs["W"].default_value = tex.seed
+        pattern.inputs["Scale"].default_value = 1.0
+        factor = pattern.outputs["Distance"]
+    elif tex.kind in ("noise", "brushed"):
+        # brushed: streaks along x, 40 times longer than wide.
+        sx = s / 40.0 if tex.kind == "brushed" else s
+        scale.inputs["Scale"].default_value = (sx, s, s)
+        pattern = nodes.new("ShaderNodeTexNoise")
+        pattern.noise_dimensions = "4D"
+        pattern.inputs["W"].default_value = tex.seed
+        pattern.inputs["Scale"].default_value = 1.0
+        pattern.inputs["Detail"].default_value = 6.0 if tex.kind == "brushed" else 3.0
+        stretch = nodes.new("ShaderNodeMapRange")  # noise clusters about 0.5: widen it
+        stretch.clamp = True
+        stretch.inputs["From Min"].default_value = 0.3
+        stretch.inputs["From Max"].default_value = 0.7
+        links.new(pattern.outputs["Factor"], stretch.inputs["Value"])
+        factor = stretch.outputs["Result"]
+    else:
+        raise ValueError(f"unknown texture kind {tex.kind!r}")
+    links.new(scale.outputs["Vector"], pattern.inputs["Vector"])
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.clamp_factor = True
+    _socket(mix.inputs, "A_Color").default_value = (*base_color, 1.0)
+    _socket(mix.inputs, "B_Color").default_value = (*tex.color2, 1.0)
+    links.new(factor, _socket(mix.inputs, "Factor_Float"))
+    return _socket(mix.outputs, "Result_Color")
 
 
 def _add_mesh(bpy, scene, name: str, mesh: trimesh.Trimesh, T_world_obj, mat, pass_index: int):
@@ -269,11 +383,36 @@ def _add_light(bpy, scene, name: str, light: LightSpec) -> None:
     scene.collection.objects.link(obj)
 
 
-def _set_world(bpy, scene, ambient: float) -> None:
+def _set_world(bpy, scene, ambient: float, env: EnvironmentSpec) -> None:
     world = bpy.data.worlds.new("world")
-    background = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    nodes, links = world.node_tree.nodes, world.node_tree.links
+    background = next(n for n in nodes if n.bl_idname == "ShaderNodeBackground")
     background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     background.inputs["Strength"].default_value = ambient
+    if env.hdri:
+        output = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputWorld")
+        coord = nodes.new("ShaderNodeTexCoord")  # Generated: the world direction
+        turn = nodes.new("ShaderNodeMapping")
+        # Looking the image up in directions turned by -a turns the HDRI by +a about z.
+        turn.inputs["Rotation"].default_value = (0.0, 0.0, -math.radians(env.rotation_deg))
+        image = nodes.new("ShaderNodeTexEnvironment")
+        image.image = bpy.data.images.load(str(hdri_path(env.hdri)), check_existing=True)
+        hdri = nodes.new("ShaderNodeBackground")
+        hdri.inputs["Strength"].default_value = env.strength
+        links.new(coord.outputs["Generated"], turn.inputs["Vector"])
+        links.new(turn.outputs["Vector"], image.inputs["Vector"])
+        links.new(image.outputs["Color"], hdri.inputs["Color"])
+        # Blender's automatic importance map (1024 wide for these images) costs about 1-3 s
+        # a render on 2 CPU cores; 512 gives the same image (mean within 0.3%) in ~0.05 s.
+        world.cycles.sampling_method = "MANUAL"
+        world.cycles.sample_map_resolution = HDRI_MAP_RESOLUTION
+        if ambient > 0:
+            add = nodes.new("ShaderNodeAddShader")
+            links.new(background.outputs["Background"], add.inputs[0])
+            links.new(hdri.outputs["Background"], add.inputs[1])
+            links.new(add.outputs["Shader"], output.inputs["Surface"])
+        else:
+            links.new(hdri.outputs["Background"], output.inputs["Surface"])
     scene.world = world
 
 

@@ -10,7 +10,8 @@ import numpy as np
 import trimesh
 
 from synth.cad import scan_cad_folder
-from synth.parts import build_mesh, sample_params
+from synth.materials import MATERIAL_PRESETS
+from synth.parts import PART_FAMILIES, build_mesh, sample_params
 from synth.scenes import MeshSpec, matrix4
 
 
@@ -18,11 +19,12 @@ from synth.scenes import MeshSpec, matrix4
 class PartsConfig:
     """Which parts go on the table and how many."""
 
-    families: tuple[str, ...] = ("l_bracket", "hex_nut", "washer", "flange", "shaft")
-    """Part families of ``synth.parts`` to draw from, uniformly."""
+    families: tuple[str, ...] = tuple(k for k in PART_FAMILIES if k != "box")
+    """Part families of ``synth.parts`` to draw from, uniformly (default: every industrial
+    family; ``box`` is a test target)."""
     count: tuple[int, int] = (2, 5)
     """Inclusive range of the number of parts per scene."""
-    materials: tuple[str, ...] = ("steel", "aluminium", "chrome", "brass", "copper", "painted")
+    materials: tuple[str, ...] = tuple(MATERIAL_PRESETS)
     """Material presets to draw from, uniformly (see ``synth.materials.MATERIAL_PRESETS``)."""
     spread_m: float = 0.15
     """Radius of the disc on the table in which part centres are placed, metres."""

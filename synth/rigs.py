@@ -16,7 +16,7 @@ class RigConfig:
 
     views: int = 4
     """Number of views, evenly spaced in azimuth (plus jitter)."""
-    distance_m: tuple[float, float] = (0.6, 0.9)
+    distance_m: tuple[float, float] = (0.9, 1.1)
     """Range of camera distances to the look-at point, metres."""
     elevation_deg: tuple[float, float] = (45.0, 70.0)
     """Range of elevation above the table plane, degrees."""

@@ -5,20 +5,62 @@ Scene ``k`` of a batch with seed ``s`` draws from its own generator,
 count, shard or retry. The parts of a scene are drawn by :mod:`synth.placement`, their
 materials by :mod:`synth.materials`, the views by :mod:`synth.rigs` and the lights by
 :mod:`synth.lighting`, all from that one generator, in that order.
+
+Quantities added later are drawn after the views, and only when the config asks for them:
+the table's texture (``textured`` tables, or ``textures.probability > 0``), the lighting level
+(two or more levels possible), the HDRI (``lighting.hdri_probability > 0``). A config that
+asks for none of them gives the scenes it always gave, and turning them on keeps the table
+preset, parts, materials, poses, views and lights of each (seed, index) (at the dark level the
+same lights, dimmer).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from synth.lighting import LightingConfig, sample_lights
-from synth.materials import MATERIAL_PRESETS, TABLE_PRESETS, sample_material
+from synth.lighting import (
+    LightingConfig,
+    apply_level,
+    sample_environment,
+    sample_level,
+    sample_lights,
+)
+from synth.materials import (
+    MATERIAL_PRESETS,
+    TABLE_PRESETS,
+    TEXTURED_TABLES,
+    check_texture_kinds,
+    sample_material,
+    sample_texture,
+)
 from synth.parts import PART_FAMILIES
 from synth.placement import PartsConfig, place_parts
 from synth.rigs import RigConfig, sample_views
 from synth.scenes import MaterialSpec, MeshSpec, ObjectSpec, SceneSpec, SensorSpec, TableSpec
+
+
+@dataclass(frozen=True)
+class TextureConfig:
+    """Random procedural colour textures on the table top."""
+
+    kinds: tuple[str, ...] = ("noise", "checker", "brushed", "voronoi")
+    """Texture kinds to draw from, uniformly (see ``synth.scenes.TextureSpec``)."""
+    scale_per_m: tuple[float, float] = (3.0, 40.0)
+    """Range of the pattern frequency, features per metre (drawn log-uniformly)."""
+    probability: float = 0.0
+    """Probability that a plain table (``white``, ``blue``, ``metal``) gets a texture too, its
+    second colour from its own preset's range; ``textured`` tables always have one."""
+
+    def __post_init__(self) -> None:
+        check_texture_kinds(self.kinds)
+        lo, hi = self.scale_per_m
+        if not 0 < lo <= hi:
+            raise ValueError(f"textures.scale_per_m must be 0 < min <= max, got {lo, hi}")
+        if not 0.0 <= self.probability <= 1.0:
+            raise ValueError(f"textures.probability must be in [0, 1], got {self.probability}")
 
 
 @dataclass(frozen=True)
@@ -28,10 +70,12 @@ class SceneConfig:
     parts: PartsConfig = field(default_factory=PartsConfig)
     rig: RigConfig = field(default_factory=RigConfig)
     lighting: LightingConfig = field(default_factory=LightingConfig)
-    tables: tuple[str, ...] = ("white", "blue", "metal")
-    """Table presets to draw from, uniformly (see ``synth.materials.TABLE_PRESETS``)."""
+    tables: tuple[str, ...] = ("white", "blue", "metal", "textured")
+    """Table presets to draw from, uniformly (see ``synth.materials.TABLE_PRESETS``; ``textured``
+    is a random-texture table)."""
     table_size_m: tuple[float, float] = (1.2, 0.8)
     """Table top extent (x, y), metres."""
+    textures: TextureConfig = field(default_factory=TextureConfig)
 
     def __post_init__(self) -> None:
         for name in self.parts.families:
@@ -74,6 +118,16 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     lights = sample_lights(cfg.lighting, rng)
     ambient = float(rng.uniform(*cfg.lighting.ambient))
     views = sample_views(cfg.rig, rng)
+    # Later additions, drawn only when asked for (see the module docstring).
+    tex = cfg.textures
+    if table_name in TEXTURED_TABLES or (tex.probability > 0 and rng.uniform() < tex.probability):
+        texture = sample_texture(tex.kinds, tex.scale_per_m, TABLE_PRESETS[table_name], rng)
+        table = dataclasses.replace(table, texture=texture)
+    level = sample_level(cfg.lighting, rng)
+    environment = sample_environment(cfg.lighting, rng)
+    if environment.hdri:
+        ambient = 0.0  # the HDRI is the world light
+    lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
     return SceneSpec(
         scene_id=f"scene_{index:06d}",
         seed=int(seed),
@@ -84,4 +138,6 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
         ambient=ambient,
         views=views,
         sensor=SensorSpec(),
+        environment=environment,
+        lighting_level=level,
     )

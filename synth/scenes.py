@@ -40,6 +40,16 @@ class MaterialSpec:
         base_color: linear RGB in [0, 1].
         metallic: 0 (dielectric) to 1 (metal).
         roughness: 0 (mirror) to 1 (matte), principled-BSDF convention.
+        anisotropy: 0 (isotropic) to 1, principled-BSDF ``Anisotropic``: highlights stretched
+            along the surface tangent, as on brushed or turned metal (grooves run across the
+            stretch). The tangent is Blender's default one, along circles about the mesh's own
+            z axis (the turning axis of the round part families).
+        anisotropic_rotation: 0 to 1, a turn of the tangent about the normal in fractions of
+            360 degrees: 0 stretches highlights along those circles (radial grooves), 0.25
+            radially (circular grooves: the look of turned or spun metal).
+        coat: 0 to 1, weight of a clear dielectric coat (IOR 1.5) over the base layer, as a
+            clear coat over paint or an oil film; 0 = no coat.
+        coat_roughness: roughness of that coat (unused when ``coat`` is 0).
     """
 
     name: str
@@ -47,19 +57,27 @@ class MaterialSpec:
     base_color: tuple[float, float, float]
     metallic: float
     roughness: float
+    anisotropy: float = 0.0
+    anisotropic_rotation: float = 0.0
+    coat: float = 0.0
+    coat_roughness: float = 0.03
 
 
 @dataclass(frozen=True)
 class MeshSpec:
-    """A mesh by reference: a procedural part family of :mod:`synth.parts` and its parameters.
+    """A mesh by reference: a procedural part family of :mod:`synth.parts` and its parameters,
+    or a user CAD file (``kind="cad"``); ``synth.parts.build_mesh`` builds either.
 
     Attributes:
-        kind: part family name, a key of ``synth.parts.PART_FAMILIES``.
-        params: the family's parameters, metres (angles in degrees, counts as floats).
+        kind: part family name, a key of ``synth.parts.PART_FAMILIES``, or ``"cad"``.
+        params: the family's parameters, metres (angles in degrees, counts as floats); for
+            ``"cad"``, ``{"units_m": metres per file unit}`` (0.001 for a file in mm).
+        path: the CAD file (STL, OBJ, PLY or GLB) for ``"cad"``; empty for a family.
     """
 
     kind: str
     params: dict[str, float]
+    path: str = ""
 
 
 @dataclass(frozen=True)
@@ -79,6 +97,41 @@ class ObjectSpec:
     material: MaterialSpec
 
 
+TEXTURE_KINDS = ("none", "noise", "checker", "brushed", "voronoi")
+"""Procedural colour textures of :class:`TextureSpec`."""
+
+
+@dataclass(frozen=True)
+class TextureSpec:
+    """A procedural colour texture over a surface, renderer-neutral and fully determined.
+
+    The texture mixes the material's ``base_color`` (weight 0) with ``color2`` (weight 1) by a
+    pattern over the object's own coordinates in metres; metallic and roughness stay those of
+    the material, so per-object material maps remain exact.
+
+    Attributes:
+        kind: ``none`` (plain base colour), ``noise`` (fractal noise blotches), ``checker``
+            (squares of edge ``1 / scale``), ``brushed`` (fine streaks along x, as on a brushed
+            or rolled metal sheet), ``voronoi`` (cells, like terrazzo or a speckled coating).
+        scale: pattern frequency, features per metre (across the streaks for ``brushed``).
+        color2: the second colour, linear RGB in [0, 1].
+        seed: picks one pattern of the kind: a float, so that any renderer can use it as a
+            noise coordinate or offset.
+        rotation_deg: turn of the pattern about the object's z axis, degrees (for ``brushed``
+            the streaks run along the object's x turned by this angle).
+    """
+
+    kind: str = "none"
+    scale: float = 1.0
+    color2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    seed: float = 0.0
+    rotation_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in TEXTURE_KINDS:
+            raise ValueError(f"unknown texture kind {self.kind!r} (known: {TEXTURE_KINDS})")
+
+
 @dataclass(frozen=True)
 class TableSpec:
     """The table: a box whose top face is the plane z = 0, centred on the world origin.
@@ -87,11 +140,13 @@ class TableSpec:
         size: (x, y) extent of the top, metres.
         thickness: metres, below z = 0.
         material: its surface (the paper's white, blue or metal-sheet tables).
+        texture: a colour pattern over the material (kind ``none``: plain).
     """
 
     size: tuple[float, float]
     thickness: float
     material: MaterialSpec
+    texture: TextureSpec = field(default_factory=TextureSpec)
 
 
 @dataclass(frozen=True)
@@ -109,6 +164,24 @@ class LightSpec:
     target: tuple[float, float, float]
     power: float
     size: float
+
+
+@dataclass(frozen=True)
+class EnvironmentSpec:
+    """Image-based world light: an equirectangular HDRI around the scene.
+
+    Attributes:
+        hdri: file name of one of the CC0 studio HDRIs that ship with Blender (e.g.
+            ``studio.exr``, found in bpy's ``datafiles/studiolights/world``) or a path to an
+            equirectangular image; ``""`` = no HDRI.
+        strength: multiplier of the HDRI's radiance.
+        rotation_deg: turn of the HDRI about the world z axis, degrees, counter-clockwise seen
+            from above (at +90, what was seen towards +x is seen towards +y).
+    """
+
+    hdri: str = ""
+    strength: float = 0.0
+    rotation_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -152,9 +225,14 @@ class SceneSpec:
         objects: the parts.
         table: the table under them.
         lights: area lights.
-        ambient: strength of a uniform grey world light (0 = dark room).
+        ambient: strength of a uniform white world light (0 = dark room); it adds to the
+            HDRI of ``environment`` when there is one.
         views: the camera views.
         sensor: the depth sensor's geometry.
+        environment: an HDRI world light (``hdri == ""``: none).
+        lighting_level: the lighting level the scene was drawn at (``bright`` or ``dark``, see
+            :mod:`synth.lighting`); a label: ``lights``, ``ambient`` and ``environment``
+            already hold the level's powers.
     """
 
     scene_id: str
@@ -166,6 +244,8 @@ class SceneSpec:
     ambient: float
     views: tuple[ViewSpec, ...]
     sensor: SensorSpec = field(default_factory=SensorSpec)
+    environment: EnvironmentSpec = field(default_factory=EnvironmentSpec)
+    lighting_level: str = "bright"
 
     def to_dict(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))

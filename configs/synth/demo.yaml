@@ -5,6 +5,8 @@ name: demo
 val_fraction: 0.2
 scene:
   tables: [white, blue, metal]
+  textures:
+    probability: 0.0   # plain tables: no random textures
   parts:
     families: [l_bracket, hex_nut, washer, flange, shaft]
     count: [3, 6]
@@ -20,6 +22,8 @@ scene:
     count: [1, 2]
     power_w: [3.0, 20.0]
     ambient: [0.05, 0.4]
+    levels: {bright: 1.0}   # every scene at the bright level
+    hdri_probability: 0.0   # uniform ambient world light, no HDRI
 render:
   samples: 16
   denoise: true

@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.ndimage import binary_erosion
 
 from realdata.camera import Intrinsics, look_at, pixel_rays
-from synth.blender import BlenderConfig, camera_params, render_scene
+from synth.blender import BlenderConfig, camera_params, hdri_path, render_scene, studio_hdri_dir
+from synth.lighting import STUDIO_HDRIS, LightingConfig, at_level
 from synth.scenes import (
+    EnvironmentSpec,
     LightSpec,
     MaterialSpec,
     MeshSpec,
     ObjectSpec,
     SceneSpec,
     TableSpec,
+    TextureSpec,
     ViewSpec,
     matrix4,
 )
@@ -28,6 +33,8 @@ STEEL = MaterialSpec("steel", 2, (0.8, 0.8, 0.8), 1.0, 0.3)
 CENTRED = Intrinsics(fx=70.0, fy=70.0, cx=47.5, cy=35.5, width=96, height=72)
 # fx != fy and an off-centre principal point: exercises Blender's shift and pixel aspect.
 SKEWED = Intrinsics(fx=64.0, fy=69.0, cx=40.2, cy=38.7, width=96, height=72)
+# For the renders that only look at colours: 64x48.
+TINY = Intrinsics(fx=50.0, fy=50.0, cx=31.5, cy=23.5, width=64, height=48)
 BOX_SIZE = (0.2, 0.15, 0.05)
 BOX_ID = 5
 
@@ -196,3 +203,101 @@ def test_no_surface_gives_zeros(tmp_path):
 def test_bad_device_is_refused(tmp_path):
     with pytest.raises(ValueError, match="CPU' or 'GPU"):
         render_scene(_scene(), BlenderConfig(device="TPU"), tmp_path)
+
+
+def _view(eye, target=(0.0, 0.0, 0.0), up=None) -> ViewSpec:
+    T = look_at(eye, target) if up is None else look_at(eye, target, up=up)
+    return ViewSpec("v", TINY, matrix4(T))
+
+
+def _render(spec: SceneSpec, tmp_path, name: str):
+    return render_scene(spec, CFG, tmp_path / name)["v"]
+
+
+def test_studio_hdris_ship_with_bpy():
+    folder = studio_hdri_dir()
+    assert all((folder / name).is_file() for name in STUDIO_HDRIS)
+    assert hdri_path("studio.exr") == folder / "studio.exr"
+    with pytest.raises(FileNotFoundError, match="studio.exr"):
+        hdri_path("nowhere.exr")
+
+
+def test_hdri_world_lights_the_scene(tmp_path):
+    dark_room = dataclasses.replace(
+        _scene(views=[_view((0.2, -0.3, 0.4))], table_size=(0.6, 0.6)), lights=(), ambient=0.0
+    )
+    black = _render(dark_room, tmp_path, "black")
+    assert black.rgb.max() <= 2
+    lit = dataclasses.replace(dark_room, environment=EnvironmentSpec("studio.exr", 0.6, 0.0))
+    a = _render(lit, tmp_path, "hdri")
+    table = a.instance == 0
+    assert a.rgb[a.depth > 0].mean() > 20  # the table is lit
+    assert a.rgb[a.depth == 0].mean() > 5  # the HDRI is seen past the table's edge
+    assert np.array_equal(a.depth > 0, black.depth > 0) and table.all()
+
+
+def test_hdri_rotation_turns_the_world_counterclockwise_about_z(tmp_path):
+    """Turned by +90 degrees, what was seen towards +x is seen towards +y."""
+    wide = Intrinsics(fx=30.0, fy=30.0, cx=31.5, cy=23.5, width=64, height=48)
+
+    def horizon(direction, rotation_deg):
+        T = look_at((0, 0, 1.0), (*direction, 1.0), up=(0, 0, 1))
+        spec = dataclasses.replace(
+            _scene(views=[ViewSpec("v", wide, matrix4(T))], table_size=(0.01, 0.01)),
+            lights=(),
+            ambient=0.0,
+            environment=EnvironmentSpec("sunset.exr", 0.5, rotation_deg),
+        )
+        return _render(spec, tmp_path, f"{direction}_{rotation_deg}").rgb.astype(int)
+
+    x = horizon((1, 0), 0.0)
+    assert x.mean() > 10
+    assert np.abs(horizon((0, 1), 90.0) - x).mean() < 1
+    assert np.abs(horizon((0, 1), 0.0) - x).mean() > 10
+
+
+def test_dark_level_is_darker_than_bright(tmp_path):
+    spec = _scene([_box(_box_pose(10.0, (0.0, 0.0)), STEEL)], [_view((0.25, -0.35, 0.45))])
+    bright = _render(spec, tmp_path, "bright")
+    dark = _render(at_level(spec, LightingConfig(), "dark"), tmp_path, "dark")
+    assert bright.rgb.mean() > 20
+    assert dark.rgb.mean() < 0.7 * bright.rgb.mean()
+    assert np.array_equal(dark.instance, bright.instance)
+
+
+def test_textured_table_is_not_uniform(tmp_path):
+    view = _view((0.0, 0.0, 0.6), up=(0, 1, 0))
+    plain = _render(_scene(views=[view]), tmp_path, "plain")
+    checker = TextureSpec("checker", 10.0, (0.05, 0.1, 0.5), 0.3, 20.0)
+    spec = _scene(views=[view])
+    spec = dataclasses.replace(spec, table=dataclasses.replace(spec.table, texture=checker))
+    textured = _render(spec, tmp_path, "textured")
+    assert textured.rgb.std() > 2 * plain.rgb.std()
+    # Only the colour changes: blue squares in a grey table, the geometry is the same.
+    assert np.abs(plain.rgb[..., 2].astype(int) - plain.rgb[..., 0]).max() < 12
+    blue = textured.rgb[..., 2].astype(int) - textured.rgb[..., 0]
+    assert 0.2 < (blue > 30).mean() < 0.8
+    assert np.array_equal(textured.depth, plain.depth) and not textured.instance.any()
+
+
+def test_anisotropic_and_coated_materials_render(tmp_path):
+    mesh = MeshSpec("washer", {"outer_d": 0.1, "inner_d": 0.03, "thickness": 0.005})
+    view = _view((0.0, -0.07, 0.15))
+    light = LightSpec((0.05, 0.1, 0.5), (0, 0, 0), 1.0, 0.1)
+
+    def washer(m: MaterialSpec) -> SceneSpec:
+        spec = _scene([ObjectSpec(1, mesh, matrix4(np.eye(4)), m)], [view])
+        return dataclasses.replace(spec, lights=(light,))
+
+    steel = MaterialSpec("steel", 1, (0.6, 0.6, 0.6), 1.0, 0.3)
+    brushed = dataclasses.replace(steel, anisotropy=0.9, anisotropic_rotation=0.25)
+    paint = MaterialSpec("painted", 6, (0.05, 0.05, 0.05), 0.0, 0.7)
+    coated = dataclasses.replace(paint, coat=1.0, coat_roughness=0.05)
+    for name, (plain, changed) in {"aniso": (steel, brushed), "coat": (paint, coated)}.items():
+        a = _render(washer(plain), tmp_path, f"{name}_plain")
+        b = _render(washer(changed), tmp_path, name)
+        part = a.instance == 1
+        assert part.mean() > 0.1 and np.array_equal(a.instance, b.instance)
+        assert 5 < b.rgb[part].mean() < 250, name
+        diff = np.abs(b.rgb[part].astype(int) - a.rgb[part])
+        assert diff.mean() > 3, name
