@@ -124,14 +124,18 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
         depth_raw = degrade(
             geo, sensor_view(spec, vi), cfg.artifacts.parametric, artifact_rng(seed, index, vi)
         )
+        T_world_cam = np.asarray(view.T_world_cam)
         camera = CameraInfo(
             intrinsics=view.intrinsics,
-            T_world_cam=np.asarray(view.T_world_cam),
+            T_world_cam=T_world_cam,
             depth_scale=SYNTHETIC_DEPTH_SCALE,
             sensor={
                 "model": spec.sensor.model,
                 "baseline_m": spec.sensor.baseline_m,
                 "artifacts": cfg.artifacts.model,
+                # IR imagers (OpenCV axes, camera-to-world), as the depth stream's frames.
+                "T_world_ir_left": (T_world_cam @ spec.sensor.T_cam_ir("left")).tolist(),
+                "T_world_ir_right": (T_world_cam @ spec.sensor.T_cam_ir("right")).tolist(),
             },
         )
         records.append(

@@ -207,11 +207,25 @@ class SensorSpec:
         model: sensor preset name, e.g. ``d415``.
         baseline_m: distance between the two IR imagers, metres (the right one at +x).
         projector_offset_m: dot projector position in the camera frame, metres.
+        ir_left_offset_m: the left (reference) IR imager's position in the RGB camera frame,
+            metres; both IR imagers share the RGB camera's orientation (D415: the colour
+            camera sits about 15 mm to the right of the left imager).
     """
 
     model: str = "d415"
     baseline_m: float = 0.055
     projector_offset_m: tuple[float, float, float] = (0.03, 0.0, 0.0)
+    ir_left_offset_m: tuple[float, float, float] = (-0.015, 0.0, 0.0)
+
+    def T_cam_ir(self, side: str) -> np.ndarray:
+        """(4, 4) pose of the ``left`` or ``right`` IR imager in the RGB camera frame."""
+        if side not in ("left", "right"):
+            raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+        T = np.eye(4)
+        T[:3, 3] = self.ir_left_offset_m
+        if side == "right":
+            T[0, 3] += self.baseline_m
+        return T
 
 
 @dataclass(frozen=True)

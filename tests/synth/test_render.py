@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 import synth.render as render_mod
@@ -78,6 +79,15 @@ def test_shards_and_worker_counts_give_the_same_batch(tmp_path):
         render_batch(cfg, tmp_path / "sharded", scenes=4, seed=5, workers=2, shard=(i, 2))
     a, b = _frame_bytes(tmp_path / "one"), _frame_bytes(tmp_path / "sharded")
     assert len(a) == 4 * 4 * 4 + 4 and a == b
+    cam = json.loads(next((tmp_path / "one" / "scenes").glob("*/view_00/camera.json")).read_text())
+    T_rgb = np.array(cam["T_world_cam"])
+    T_left, T_right = (
+        np.array(cam["sensor"]["T_world_ir_left"]),
+        np.array(cam["sensor"]["T_world_ir_right"]),
+    )
+    baseline = np.linalg.inv(T_left) @ T_right
+    np.testing.assert_allclose(baseline[:3, 3], [cam["sensor"]["baseline_m"], 0, 0], atol=1e-12)
+    assert np.linalg.norm(T_left[:3, 3] - T_rgb[:3, 3]) == pytest.approx(0.015)
 
 
 @pytest.mark.blender
@@ -93,3 +103,34 @@ def test_ray_local_cluster_renders_the_same_batch_as_the_process_pool(tmp_path):
         ray.shutdown()
     assert summary["rendered"] == 2 and not summary["failed"]
     assert _frame_bytes(tmp_path / "pool") == _frame_bytes(tmp_path / "ray")
+
+
+@pytest.mark.blender
+def test_killed_render_resumes_to_the_uninterrupted_batch(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    cfg = load_config(SynthConfig, "configs/synth/tiny.yaml")
+    render_batch(cfg, tmp_path / "whole", scenes=3, seed=2, workers=1)
+    cmd = [str(Path(sys.executable).parent / "synth"), "render", "--config",
+           "configs/synth/tiny.yaml", "--out", str(tmp_path / "killed"), "--scenes", "3",
+           "--seed", "2", "--workers", "1"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)  # fmt: skip
+    manifest = tmp_path / "killed" / "frames.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if manifest.exists() and manifest.read_text().count("\n") >= 4:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the parent and its Blender worker, mid-batch
+    proc.wait()
+    partial = read_manifest(tmp_path / "killed")
+    assert 4 <= len(partial) < 12, "killed after the first scene and before the last"
+    again = render_batch(cfg, tmp_path / "killed", scenes=3, seed=2, workers=1)
+    assert again["skipped"] >= 1 and not again["failed"]
+    assert _frame_bytes(tmp_path / "killed") == _frame_bytes(tmp_path / "whole")
