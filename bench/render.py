@@ -8,8 +8,9 @@ Runs, in one command on this machine:
    config at 640x360 with the config's sample count: every pass, the artifact model, PNG
    writing and the manifest. Wall time per view, and the worker's peak RSS (the largest
    ``ru_maxrss`` of the finished child processes).
-2. A bare bpy render of the same scenes in this process: the scene built by
-   ``synth.blender`` once, then ``bpy.ops.render.render`` timed alone for each view.
+2. A bare bpy render of the same scenes in this process: each scene built by
+   ``synth.blender.build_scene`` (untimed), then ``bpy.ops.render.render`` timed alone for
+   each view.
 
 Writes ``render.json`` and ``render.md`` (a table) under ``--out``. The ratio full/bare is
 the pipeline's overhead (goal: at most 1.3).
@@ -30,27 +31,23 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from realdata.config import load_config  # noqa: E402
-from synth.blender import render_scene  # noqa: E402
+from synth.blender import build_scene, render_still, set_camera  # noqa: E402
 from synth.render import SynthConfig, render_batch  # noqa: E402
 from synth.sampler import sample_scene  # noqa: E402
 
 
 def bare_render_seconds(cfg: SynthConfig, seed: int, scenes: int) -> list[float]:
     """Seconds of ``bpy.ops.render.render`` alone for each view of the scenes."""
-    from synth._bpy import import_bpy
-
-    bpy = import_bpy()
-    times = []
     with tempfile.TemporaryDirectory() as tmp:
+        times = []
         for k in range(scenes):
             spec = sample_scene(cfg.scene, seed, k)
-            render_scene(spec, cfg.render, Path(tmp))  # builds the Blender scene, all views
-            scene = bpy.context.scene
+            scene = build_scene(spec, cfg.render)
             for view in spec.views:
-                scene.camera = bpy.data.objects[view.name]
-                scene.render.filepath = str(Path(tmp) / f"bare_{view.name}.exr")
+                path = Path(tmp) / f"bare_{view.name}.exr"
+                set_camera(scene, view, path)
                 t0 = time.perf_counter()
-                bpy.ops.render.render(write_still=True, scene=scene.name)
+                render_still(scene, path)
                 times.append(time.perf_counter() - t0)
     return times
 

@@ -119,9 +119,24 @@ def render_scene(spec: SceneSpec, cfg: BlenderConfig, workdir: Path) -> dict[str
 
 
 def _render_scene(spec: SceneSpec, cfg: BlenderConfig, workdir: Path) -> dict[str, ViewPasses]:
-    bpy = import_bpy()
     workdir = Path(workdir).resolve()
     workdir.mkdir(parents=True, exist_ok=True)
+    scene = build_scene(spec, cfg)
+    out = {}
+    for view in spec.views:
+        path = workdir / f"{view.name}.exr"
+        set_camera(scene, view, path)
+        render_still(scene, path)
+        out[view.name] = _read_passes(path, view)
+    return out
+
+
+def build_scene(spec: SceneSpec, cfg: BlenderConfig):
+    """Reset Blender and build the spec's table, parts, lights and world; returns the scene.
+
+    No camera yet: :func:`set_camera` adds one per view.
+    """
+    bpy = import_bpy()
     scene = _new_scene(bpy, cfg)
 
     materials: dict[tuple[MaterialSpec, TextureSpec], object] = {}
@@ -149,13 +164,7 @@ def _render_scene(spec: SceneSpec, cfg: BlenderConfig, workdir: Path) -> dict[st
     for k, light in enumerate(spec.lights):
         _add_light(bpy, scene, f"light_{k:02d}", light)
     _set_world(bpy, scene, spec.ambient, spec.environment)
-
-    out = {}
-    for view in spec.views:
-        path = workdir / f"{view.name}.exr"
-        _render_view(bpy, scene, view, path)
-        out[view.name] = _read_passes(path, view)
-    return out
+    return scene
 
 
 def camera_params(intr: Intrinsics) -> dict[str, float]:
@@ -431,7 +440,9 @@ def _quiet_stdout():
         os.close(devnull)
 
 
-def _render_view(bpy, scene, view: ViewSpec, path: Path) -> None:
+def set_camera(scene, view: ViewSpec, path: Path) -> None:
+    """Make ``view`` the scene's camera, its resolution and ``path`` its output file."""
+    bpy = import_bpy()
     from mathutils import Matrix
 
     intr = view.intrinsics
@@ -455,10 +466,15 @@ def _render_view(bpy, scene, view: ViewSpec, path: Path) -> None:
     scene.render.pixel_aspect_x = p["pixel_aspect_x"]
     scene.render.pixel_aspect_y = p["pixel_aspect_y"]
     scene.render.filepath = str(path)
+
+
+def render_still(scene, path: Path) -> None:
+    """Render the scene's camera into ``path`` (multilayer EXR, every enabled pass)."""
+    bpy = import_bpy()
     path.unlink(missing_ok=True)
     bpy.ops.render.render(write_still=True, scene=scene.name)
     if not path.is_file():
-        raise RuntimeError(f"Blender rendered view {view.name} but wrote no {path}")
+        raise RuntimeError(f"Blender rendered {scene.camera.name} but wrote no {path}")
 
 
 def _read_exr(path: Path) -> dict[str, np.ndarray]:
