@@ -12,6 +12,15 @@ the table's texture (``textured`` tables, or ``textures.probability > 0``), the 
 asks for none of them gives the scenes it always gave, and turning them on keeps the table
 preset, parts, materials, poses, views and lights of each (seed, index) (at the dark level the
 same lights, dimmer).
+
+Capture-protocol mode (``protocol.enabled``), like the paper's real captures: the same
+objects photographed in ``protocol.poses`` resting poses by a static rig. Scenes come in
+groups of ``poses`` consecutive indices; group ``g = index // poses`` draws the table, the
+objects (families, parameters, materials), the lights, the world light and the views from
+:func:`group_rng` ``(seed, g)``, and each scene draws only the poses and positions of those
+objects (new stable pose, yaw, spot or pile drop; every part kept) and its lighting level from
+its own :func:`scene_rng` ``(seed, index)``. The rig's ``views`` (4 or 5 in the paper) are the
+fixed views of the group.
 """
 
 from __future__ import annotations
@@ -37,7 +46,7 @@ from synth.materials import (
     sample_texture,
 )
 from synth.parts import PART_FAMILIES
-from synth.placement import PartsConfig, place_parts
+from synth.placement import PartsConfig, draw_parts, place_parts, pose_parts
 from synth.rigs import RigConfig, sample_views
 from synth.scenes import MaterialSpec, MeshSpec, ObjectSpec, SceneSpec, SensorSpec, TableSpec
 
@@ -64,6 +73,20 @@ class TextureConfig:
 
 
 @dataclass(frozen=True)
+class ProtocolConfig:
+    """The capture protocol: groups of scenes of the same objects in new poses, fixed rig."""
+
+    enabled: bool = False
+    """Draw scenes in groups (see the module docstring); off: every scene its own objects."""
+    poses: int = 4
+    """Scenes (resting poses of the same objects) per group."""
+
+    def __post_init__(self) -> None:
+        if self.poses < 1:
+            raise ValueError(f"protocol.poses must be >= 1, got {self.poses}")
+
+
+@dataclass(frozen=True)
 class SceneConfig:
     """Everything the sampler draws a scene from."""
 
@@ -76,6 +99,7 @@ class SceneConfig:
     table_size_m: tuple[float, float] = (1.2, 0.8)
     """Table top extent (x, y), metres."""
     textures: TextureConfig = field(default_factory=TextureConfig)
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
 
     def __post_init__(self) -> None:
         for name in self.parts.families:
@@ -97,8 +121,15 @@ def scene_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
 
 
+def group_rng(seed: int, group: int) -> np.random.Generator:
+    """The generator of capture-protocol group ``group`` in a batch with ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(group), 7]))
+
+
 def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     """Draw scene ``index`` of the batch with ``seed``; a pure function of its arguments."""
+    if cfg.protocol.enabled:
+        return sample_protocol_scene(cfg, seed, index)
     rng = scene_rng(seed, index)
     table_name = cfg.tables[int(rng.integers(len(cfg.tables)))]
     table_material = sample_material(table_name, TABLE_PRESETS[table_name], rng)
@@ -128,6 +159,50 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     if environment.hdri:
         ambient = 0.0  # the HDRI is the world light
     lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
+    return SceneSpec(
+        scene_id=f"scene_{index:06d}",
+        seed=int(seed),
+        index=int(index),
+        objects=objects,
+        table=table,
+        lights=lights,
+        ambient=ambient,
+        views=views,
+        sensor=SensorSpec(),
+        environment=environment,
+        lighting_level=level,
+    )
+
+
+def sample_protocol_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
+    """Scene ``index`` in capture-protocol mode: the objects, table, lights and views of its
+    group, the poses and lighting level of its own (see the module docstring)."""
+    grng, rng = group_rng(seed, index // cfg.protocol.poses), scene_rng(seed, index)
+    table_name = cfg.tables[int(grng.integers(len(cfg.tables)))]
+    table_material = sample_material(table_name, TABLE_PRESETS[table_name], grng)
+    table = TableSpec(size=cfg.table_size_m, thickness=0.03, material=table_material)
+    meshes = draw_parts(cfg.parts, grng)
+    materials = []
+    for _mesh in meshes:
+        name = cfg.parts.materials[int(grng.integers(len(cfg.parts.materials)))]
+        materials.append(sample_material(name, MATERIAL_PRESETS[name], grng))
+    lights = sample_lights(cfg.lighting, grng)
+    ambient = float(grng.uniform(*cfg.lighting.ambient))
+    views = sample_views(cfg.rig, grng)
+    tex = cfg.textures
+    if table_name in TEXTURED_TABLES or (tex.probability > 0 and grng.uniform() < tex.probability):
+        texture = sample_texture(tex.kinds, tex.scale_per_m, TABLE_PRESETS[table_name], grng)
+        table = dataclasses.replace(table, texture=texture)
+    environment = sample_environment(cfg.lighting, grng)
+    if environment.hdri:
+        ambient = 0.0
+    placed = pose_parts(cfg.parts, meshes, rng)
+    level = sample_level(cfg.lighting, rng)
+    lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
+    objects = tuple(
+        ObjectSpec(i + 1, mesh, T, mat)
+        for i, ((mesh, T), mat) in enumerate(zip(placed, materials, strict=True))
+    )
     return SceneSpec(
         scene_id=f"scene_{index:06d}",
         seed=int(seed),
