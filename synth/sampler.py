@@ -126,6 +126,23 @@ def group_rng(seed: int, group: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(group), 7]))
 
 
+def _maybe_textured(
+    cfg: SceneConfig, table_name: str, table: TableSpec, rng: np.random.Generator
+) -> TableSpec:
+    """The table with a random texture if its preset is textured or the dice say so."""
+    tex = cfg.textures
+    if table_name in TEXTURED_TABLES or (tex.probability > 0 and rng.uniform() < tex.probability):
+        texture = sample_texture(tex.kinds, tex.scale_per_m, TABLE_PRESETS[table_name], rng)
+        table = dataclasses.replace(table, texture=texture)
+    return table
+
+
+def _world(cfg: SceneConfig, ambient: float, rng: np.random.Generator):
+    """(environment, ambient): an HDRI world, when drawn, replaces the uniform ambient."""
+    environment = sample_environment(cfg.lighting, rng)
+    return environment, (0.0 if environment.hdri else ambient)
+
+
 def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     """Draw scene ``index`` of the batch with ``seed``; a pure function of its arguments."""
     if cfg.protocol.enabled:
@@ -150,14 +167,9 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     ambient = float(rng.uniform(*cfg.lighting.ambient))
     views = sample_views(cfg.rig, rng)
     # Later additions, drawn only when asked for (see the module docstring).
-    tex = cfg.textures
-    if table_name in TEXTURED_TABLES or (tex.probability > 0 and rng.uniform() < tex.probability):
-        texture = sample_texture(tex.kinds, tex.scale_per_m, TABLE_PRESETS[table_name], rng)
-        table = dataclasses.replace(table, texture=texture)
+    table = _maybe_textured(cfg, table_name, table, rng)
     level = sample_level(cfg.lighting, rng)
-    environment = sample_environment(cfg.lighting, rng)
-    if environment.hdri:
-        ambient = 0.0  # the HDRI is the world light
+    environment, ambient = _world(cfg, ambient, rng)
     lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
     return SceneSpec(
         scene_id=f"scene_{index:06d}",
@@ -189,13 +201,8 @@ def sample_protocol_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     lights = sample_lights(cfg.lighting, grng)
     ambient = float(grng.uniform(*cfg.lighting.ambient))
     views = sample_views(cfg.rig, grng)
-    tex = cfg.textures
-    if table_name in TEXTURED_TABLES or (tex.probability > 0 and grng.uniform() < tex.probability):
-        texture = sample_texture(tex.kinds, tex.scale_per_m, TABLE_PRESETS[table_name], grng)
-        table = dataclasses.replace(table, texture=texture)
-    environment = sample_environment(cfg.lighting, grng)
-    if environment.hdri:
-        ambient = 0.0
+    table = _maybe_textured(cfg, table_name, table, grng)
+    environment, ambient = _world(cfg, ambient, grng)
     placed = pose_parts(cfg.parts, meshes, rng)
     level = sample_level(cfg.lighting, rng)
     lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
