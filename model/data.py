@@ -73,6 +73,11 @@ class FrameDataset(torch.utils.data.Dataset):
             self.records = [r for r in read_manifest(self.root) if split in (None, r.split)]
         if not self.records:
             raise ValueError(f"{self.root / 'frames.jsonl'}: no usable frames in split {split!r}")
+        # Manifest order is completion order (parallel workers): index by id so that a seed
+        # gives the same batches whatever order the frames were written in.
+        order = sorted(range(len(self.records)), key=lambda i: self.records[i].id)
+        self.records = [self.records[i] for i in order]
+        self._cache = {new: self._cache[old] for new, old in enumerate(order) if old in self._cache}
 
     def _skip(self, rec: FrameRecord, err: Exception) -> None:
         report_broken_frame(rec, err)

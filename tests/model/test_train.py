@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 from model.evaluate import evaluate
 from model.train import OptimConfig, TrainConfig, read_log, train
@@ -79,3 +80,15 @@ def test_resuming_with_another_config_is_refused(toy_dataset, tmp_path):
     train(_cfg(2), toy_dataset, tmp_path / "run", device="cpu")
     with pytest.raises(ValueError, match="holds a run with another config"):
         train(_cfg(3), toy_dataset, tmp_path / "run", device="cpu")
+
+
+def test_dataset_order_does_not_depend_on_manifest_order(toy_dataset):
+    from model.data import FrameDataset
+
+    a = FrameDataset(toy_dataset, split="train")
+    manifest = toy_dataset / "frames.jsonl"
+    lines = manifest.read_text().splitlines()
+    manifest.write_text("\n".join(reversed(lines)) + "\n")
+    b = FrameDataset(toy_dataset, split="train")
+    assert [r.id for r in a.records] == [r.id for r in b.records]
+    assert all(torch.equal(a[i]["depth_raw"], b[i]["depth_raw"]) for i in range(len(a)))
