@@ -143,6 +143,24 @@ def _world(cfg: SceneConfig, ambient: float, rng: np.random.Generator):
     return environment, (0.0 if environment.hdri else ambient)
 
 
+def _assemble(cfg, seed, index, objects, table, lights, ambient, views, environment, level):
+    """The SceneSpec of drawn parts, with the lighting level applied; draws nothing."""
+    lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
+    return SceneSpec(
+        scene_id=f"scene_{index:06d}",
+        seed=int(seed),
+        index=int(index),
+        objects=objects,
+        table=table,
+        lights=lights,
+        ambient=ambient,
+        views=views,
+        sensor=SensorSpec(),
+        environment=environment,
+        lighting_level=level,
+    )
+
+
 def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     """Draw scene ``index`` of the batch with ``seed``; a pure function of its arguments."""
     if cfg.protocol.enabled:
@@ -170,20 +188,7 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     table = _maybe_textured(cfg, table_name, table, rng)
     level = sample_level(cfg.lighting, rng)
     environment, ambient = _world(cfg, ambient, rng)
-    lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
-    return SceneSpec(
-        scene_id=f"scene_{index:06d}",
-        seed=int(seed),
-        index=int(index),
-        objects=objects,
-        table=table,
-        lights=lights,
-        ambient=ambient,
-        views=views,
-        sensor=SensorSpec(),
-        environment=environment,
-        lighting_level=level,
-    )
+    return _assemble(cfg, seed, index, objects, table, lights, ambient, views, environment, level)
 
 
 def sample_protocol_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
@@ -205,21 +210,8 @@ def sample_protocol_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     environment, ambient = _world(cfg, ambient, grng)
     placed = pose_parts(cfg.parts, meshes, rng)
     level = sample_level(cfg.lighting, rng)
-    lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
     objects = tuple(
         ObjectSpec(i + 1, mesh, T, mat)
         for i, ((mesh, T), mat) in enumerate(zip(placed, materials, strict=True))
     )
-    return SceneSpec(
-        scene_id=f"scene_{index:06d}",
-        seed=int(seed),
-        index=int(index),
-        objects=objects,
-        table=table,
-        lights=lights,
-        ambient=ambient,
-        views=views,
-        sensor=SensorSpec(),
-        environment=environment,
-        lighting_level=level,
-    )
+    return _assemble(cfg, seed, index, objects, table, lights, ambient, views, environment, level)
