@@ -195,7 +195,8 @@ class Frame:
         camera: intrinsics, pose, depth scale, sensor.
         extras: optional images by name: ``depth_true`` (H, W) float32 m, ``normals``
             (H, W, 3) float32 camera frame, ``instance``/``material`` (H, W) uint16,
-            ``ir_left``/``ir_right`` (H, W) uint8 or uint16.
+            ``ir_left``/``ir_right`` (h, w) uint8 or uint16, in the IR imagers' resolution
+            (``camera.sensor["ir_intrinsics"]``; without it, the frame's).
     """
 
     record: FrameRecord
@@ -498,6 +499,10 @@ def load_frame(root: str | Path, rec: FrameRecord, extras: Iterable[str] = ()) -
             continue
         img = read_png(p, name)
         want = (h, w, 3) if kind == "normals" else (h, w)
+        if kind == "ir":
+            # IR images are in the IR imagers' own resolution when the camera says so.
+            ir = camera.sensor.get("ir_intrinsics")
+            want = (int(ir["height"]), int(ir["width"])) if ir else want
         if img.shape != want:
             raise FrameError(p, f"{name} shape {img.shape} != expected {want}")
         if kind in ("normals", "ids") and img.dtype != np.uint16:

@@ -1,12 +1,14 @@
 """``synth render``: scene batches into the frame format, resumable, one scene per worker.
 
 For each scene index ``k``: draw the SceneSpec from (config, seed, k), render its views in
-Blender, degrade each view's true depth with the artifact model (generator from
-``(seed, k, view)``), write the frames. Worker processes write a scene's files; the parent
-alone appends to ``frames.jsonl``. A scene whose frames are all in the manifest is skipped,
-so a killed batch resumes where it stopped. A scene that fails (an exception, a crashed or
-hung Blender process) is retried once, then reported on stderr and in ``failures.jsonl`` and
-skipped; the batch completes, and the next run tries the failed scenes again.
+Blender, make each view's ``depth_raw`` with the artifact model (generator from ``(seed, k,
+view)``): the parametric model degrades the true depth, the active-stereo simulator renders
+and matches the IR pair; write the frames. Worker processes write a scene's files; the
+parent alone appends to ``frames.jsonl``. A scene whose frames are all in the manifest is
+skipped, so a killed batch resumes where it stopped. A scene that fails (an exception, a
+crashed or hung Blender process) is retried once, then reported on stderr and in
+``failures.jsonl`` and skipped; the batch completes, and the next run tries the failed
+scenes again.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from realdata.frames import (
     write_scene_json,
 )
 from synth.artifacts import GeometryPasses, SensorView
+from synth.artifacts.active_stereo import ActiveStereoConfig, ActiveStereoSimulator
 from synth.artifacts.parametric import ParametricConfig, degrade
 from synth.blender import BlenderConfig, ViewPasses, render_scene
 from synth.sampler import SceneConfig, sample_scene
@@ -48,9 +51,11 @@ from synth.scheduler import InlineBackend, ProcessBackend, RayBackend, run_jobs
 class ArtifactsConfig:
     """Which artifact model makes ``depth_raw``, and its parameters."""
 
-    model: Literal["parametric"] = "parametric"
-    """Artifact model name (the active-stereo simulator is a later addition)."""
+    model: Literal["parametric", "active_stereo"] = "parametric"
+    """``parametric`` (fast statistical model) or ``active_stereo`` (Mitsuba IR pair under the
+    dot projector, matched with SGBM; also writes ``ir_left.png`` / ``ir_right.png``)."""
     parametric: ParametricConfig = field(default_factory=ParametricConfig)
+    active_stereo: ActiveStereoConfig = field(default_factory=ActiveStereoConfig)
 
 
 @dataclass(frozen=True)
@@ -116,42 +121,64 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
     split = scene_split(index, cfg.val_fraction)
     with tempfile.TemporaryDirectory(prefix=f"{spec.scene_id}-") as tmp:
         passes = render_scene(spec, cfg.render, Path(tmp))
+    simulator = None
+    if cfg.artifacts.model == "active_stereo":
+        as_cfg = cfg.artifacts.active_stereo
+        as_cfg = dataclasses.replace(as_cfg, threads=as_cfg.threads or cfg.render.threads)
+        simulator = ActiveStereoSimulator(spec, as_cfg)
     records = []
-    for vi, view in enumerate(spec.views):
-        p = passes[view.name]
-        mat_id, metallic, rough = material_maps(spec, p)
-        geo = GeometryPasses(p.depth, p.normals, p.instance, metallic, rough)
-        depth_raw = degrade(
-            geo, sensor_view(spec, vi), cfg.artifacts.parametric, artifact_rng(seed, index, vi)
-        )
-        T_world_cam = np.asarray(view.T_world_cam)
-        camera = CameraInfo(
-            intrinsics=view.intrinsics,
-            T_world_cam=T_world_cam,
-            depth_scale=SYNTHETIC_DEPTH_SCALE,
-            sensor={
+    try:
+        for vi, view in enumerate(spec.views):
+            p = passes[view.name]
+            mat_id, metallic, rough = material_maps(spec, p)
+            extras = {"normals": p.normals, "instance": p.instance, "material": mat_id}
+            T_world_cam = np.asarray(view.T_world_cam)
+            sensor = {
                 "model": spec.sensor.model,
                 "baseline_m": spec.sensor.baseline_m,
                 "artifacts": cfg.artifacts.model,
                 # IR imagers (OpenCV axes, camera-to-world), as the depth stream's frames.
                 "T_world_ir_left": (T_world_cam @ spec.sensor.T_cam_ir("left")).tolist(),
                 "T_world_ir_right": (T_world_cam @ spec.sensor.T_cam_ir("right")).tolist(),
-            },
-        )
-        records.append(
-            write_frame_files(
-                out,
-                scene=spec.scene_id,
-                view=view.name,
-                split=split,
-                domain="synthetic",
-                rgb=p.rgb,
-                depth_raw=depth_raw,
-                depth_gt=p.depth,
-                camera=camera,
-                extras={"normals": p.normals, "instance": p.instance, "material": mat_id},
+            }
+            rng = artifact_rng(seed, index, vi)
+            if simulator is not None:
+                sim = simulator.degrade(vi, rng)
+                depth_raw = sim.depth_raw
+                # False matches can lie beyond what 0.1 mm units hold (6.55 m): they become
+                # holes, counted in camera.json.
+                far = depth_raw > 65535 * SYNTHETIC_DEPTH_SCALE
+                depth_raw = np.where(far, 0.0, depth_raw).astype(np.float32)
+                sensor["depth_raw_dropped_beyond_format_px"] = int(far.sum())
+                extras.update(ir_left=sim.ir_left, ir_right=sim.ir_right)
+                sensor["ir_intrinsics"] = sim.ir_intrinsics.to_dict()
+                sensor["ir_exposure_e"] = sim.exposure_e
+            else:
+                geo = GeometryPasses(p.depth, p.normals, p.instance, metallic, rough)
+                depth_raw = degrade(geo, sensor_view(spec, vi), cfg.artifacts.parametric, rng)
+            camera = CameraInfo(
+                intrinsics=view.intrinsics,
+                T_world_cam=T_world_cam,
+                depth_scale=SYNTHETIC_DEPTH_SCALE,
+                sensor=sensor,
             )
-        )
+            records.append(
+                write_frame_files(
+                    out,
+                    scene=spec.scene_id,
+                    view=view.name,
+                    split=split,
+                    domain="synthetic",
+                    rgb=p.rgb,
+                    depth_raw=depth_raw,
+                    depth_gt=p.depth,
+                    camera=camera,
+                    extras=extras,
+                )
+            )
+    finally:
+        if simulator is not None:
+            simulator.close()
     return records
 
 

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from synth.camera_models import load_camera_model
 from synth.lighting import (
     LightingConfig,
     apply_level,
@@ -48,7 +49,7 @@ from synth.materials import (
 from synth.parts import PART_FAMILIES
 from synth.placement import PartsConfig, draw_parts, place_parts, pose_parts
 from synth.rigs import RigConfig, sample_views
-from synth.scenes import MaterialSpec, MeshSpec, ObjectSpec, SceneSpec, SensorSpec, TableSpec
+from synth.scenes import MaterialSpec, MeshSpec, ObjectSpec, SceneSpec, TableSpec
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,10 @@ class SceneConfig:
     """Table top extent (x, y), metres."""
     textures: TextureConfig = field(default_factory=TextureConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    sensor: str = "d415"
+    """Depth camera: a preset of ``synth.camera_models`` (``d415``, ``d435``) or a camera model
+    YAML file; its geometry (baseline, projector and colour camera positions) goes into the
+    SceneSpec."""
 
     def __post_init__(self) -> None:
         for name in self.parts.families:
@@ -155,7 +160,7 @@ def _assemble(cfg, seed, index, objects, table, lights, ambient, views, environm
         lights=lights,
         ambient=ambient,
         views=views,
-        sensor=SensorSpec(),
+        sensor=load_camera_model(cfg.sensor).sensor_spec(),
         environment=environment,
         lighting_level=level,
     )

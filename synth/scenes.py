@@ -209,13 +209,15 @@ class SensorSpec:
         projector_offset_m: dot projector position in the camera frame, metres.
         ir_left_offset_m: the left (reference) IR imager's position in the RGB camera frame,
             metres; both IR imagers share the RGB camera's orientation (D415: the colour
-            camera sits about 15 mm to the right of the left imager).
+            camera sits 15 mm to the left of the left imager, so the imager is at +15 mm).
+
+    The defaults are the D415 preset's (``synth.camera_models.D415.sensor_spec()``).
     """
 
     model: str = "d415"
-    baseline_m: float = 0.055
-    projector_offset_m: tuple[float, float, float] = (0.03, 0.0, 0.0)
-    ir_left_offset_m: tuple[float, float, float] = (-0.015, 0.0, 0.0)
+    baseline_m: float = 0.05478
+    projector_offset_m: tuple[float, float, float] = (0.04406, 0.0, 0.0)
+    ir_left_offset_m: tuple[float, float, float] = (0.01506, 0.0, 0.0)
 
     def T_cam_ir(self, side: str) -> np.ndarray:
         """(4, 4) pose of the ``left`` or ``right`` IR imager in the RGB camera frame."""

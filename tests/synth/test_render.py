@@ -87,7 +87,8 @@ def test_shards_and_worker_counts_give_the_same_batch(tmp_path):
     )
     baseline = np.linalg.inv(T_left) @ T_right
     np.testing.assert_allclose(baseline[:3, 3], [cam["sensor"]["baseline_m"], 0, 0], atol=1e-12)
-    assert np.linalg.norm(T_left[:3, 3] - T_rgb[:3, 3]) == pytest.approx(0.015)
+    offset = np.linalg.inv(T_rgb) @ T_left  # D415: the colour camera is 15 mm left of it
+    np.testing.assert_allclose(offset[:3, 3], [0.01506, 0, 0], atol=1e-9)
 
 
 @pytest.mark.blender
