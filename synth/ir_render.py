@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from realdata.camera import Intrinsics, pixel_rays
 from synth.camera_models import StereoCameraModel
 from synth.parts import build_mesh
 from synth.projector_pattern import make_pattern
@@ -146,6 +147,34 @@ def perspective_params(fx: float, width: int, height: int, cx: float, cy: float)
     }
 
 
+def scene_meshes(spec: SceneSpec) -> list[tuple[str, trimesh.Trimesh, MaterialSpec]]:
+    """(name, mesh in world coordinates, material) of the table and every part, as Blender
+    builds them."""
+    table = trimesh.creation.box((spec.table.size[0], spec.table.size[1], spec.table.thickness))
+    table.apply_translation((0.0, 0.0, -spec.table.thickness / 2))
+    meshes = [("table", table, spec.table.material)]
+    for obj in spec.objects:
+        mesh = build_mesh(obj.mesh).copy()
+        mesh.apply_transform(np.asarray(obj.T_world_obj, np.float64))
+        meshes.append((f"object_{obj.instance_id:04d}", mesh, obj.material))
+    return meshes
+
+
+def raycast_depth(spec: SceneSpec, T_world_cam: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """(H, W) float32 true z-depth of the scene's meshes seen by a pinhole camera, metres (0 =
+    no surface), by ray casting through pixel centres (Embree when ``embreex`` is there)."""
+    mesh = trimesh.util.concatenate([m for _, m, _ in scene_meshes(spec)])
+    T = np.asarray(T_world_cam, np.float64)
+    rays = pixel_rays(intr).reshape(-1, 3)
+    dirs = rays @ T[:3, :3].T
+    origins = np.broadcast_to(T[:3, 3], dirs.shape)
+    hits, ray_idx, _ = mesh.ray.intersects_location(origins, dirs, multiple_hits=False)
+    depth = np.zeros(intr.width * intr.height)
+    # z along the optical axis: the hit's offset projected on the camera's z axis.
+    depth[ray_idx] = (hits - T[:3, 3]) @ T[:3, 2]
+    return depth.reshape(intr.height, intr.width).astype(np.float32)
+
+
 class IRSceneRenderer:
     """One scene's meshes in Mitsuba, rendered as IR pairs from any of its views.
 
@@ -219,14 +248,7 @@ class IRSceneRenderer:
         }
         if ambient > 0:
             scene["ambient"] = {"type": "constant", "radiance": float(ambient)}
-        table = trimesh.creation.box((spec.table.size[0], spec.table.size[1], spec.table.thickness))
-        table.apply_translation((0.0, 0.0, -spec.table.thickness / 2))
-        meshes = [("table", table, spec.table.material)]
-        for obj in spec.objects:
-            mesh = build_mesh(obj.mesh).copy()
-            mesh.apply_transform(np.asarray(obj.T_world_obj, np.float64))
-            meshes.append((f"object_{obj.instance_id:04d}", mesh, obj.material))
-        for name, mesh, material in meshes:
+        for name, mesh, material in scene_meshes(spec):
             path = workdir / f"{name}.ply"
             mesh.export(path)
             scene[name] = {

@@ -26,6 +26,7 @@ sees surfaces the depth camera did not.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import cv2
@@ -234,6 +235,42 @@ def register_depth(
     max_footprint_px: int = 8,
 ) -> np.ndarray:
     """Re-project a depth image into another camera with a z-buffer (librealsense ``align``).
+
+    See :func:`zbuffer_register`. When the source pixels are ``k >= 2`` times finer than the
+    destination's, a z-buffer over the ``k x k`` source pixels inside a destination pixel
+    would keep the nearest of them and pull slanted surfaces towards the camera (by half a
+    pixel's depth range: 15 mm at 1 m for a 64 px wide colour image); the depth is then
+    registered at a ``k``-times finer destination grid and each destination pixel takes the
+    median of its valid fine pixels.
+
+    Returns:
+        (dst.height, dst.width) float32 z-depth in the destination camera, metres, 0 = hole.
+    """
+    k = int(min(src.fx / dst.fx, src.fy / dst.fy))
+    if k < 2:
+        return zbuffer_register(depth, src, dst, T_dst_src, max_footprint_px)
+    fine = dst.resized(dst.width * k, dst.height * k)
+    z = zbuffer_register(depth, src, fine, T_dst_src, max_footprint_px)
+    z = (
+        z.reshape(dst.height, k, dst.width, k)
+        .transpose(0, 2, 1, 3)
+        .reshape(dst.height, dst.width, k * k)
+    )
+    z = np.where(z > 0, z, np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN blocks are holes
+        med = np.nanmedian(z, axis=2)
+    return np.nan_to_num(med, nan=0.0).astype(np.float32)
+
+
+def zbuffer_register(
+    depth: np.ndarray,
+    src: Intrinsics,
+    dst: Intrinsics,
+    T_dst_src: np.ndarray,
+    max_footprint_px: int = 8,
+) -> np.ndarray:
+    """Re-project a depth image into another camera with a z-buffer, pixel by pixel.
 
     Each valid source pixel is taken as a square: its two opposite corners ``(u -+ 0.5,
     v -+ 0.5)`` are lifted to 3D at the pixel's depth, moved into the destination camera and
