@@ -46,6 +46,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from figures import colorize, label  # noqa: E402
+
 from synth.artifacts.stereo_matching import (  # noqa: E402
     MatchConfig,
     disparity_to_depth,
@@ -127,22 +129,6 @@ def d415_figures(disp: np.ndarray, cam_m: np.ndarray) -> dict:
         "_ours_m": ours_m,
         "_ours_shifted_m": ours2_m,
     }
-
-
-def colorize(values: np.ndarray, lo: float, hi: float, valid: np.ndarray) -> np.ndarray:
-    """(H, W) values -> (H, W, 3) BGR turbo colours over [lo, hi], black where not valid."""
-    t = np.clip((values - lo) / max(hi - lo, 1e-12), 0.0, 1.0)
-    img = cv2.applyColorMap((t * 255).round().astype(np.uint8), cv2.COLORMAP_TURBO)
-    img[~valid] = 0
-    return img
-
-
-def label(img: np.ndarray, text: str) -> np.ndarray:
-    """A copy of ``img`` with ``text`` on a dark strip at the top."""
-    out = img.copy()
-    cv2.rectangle(out, (0, 0), (out.shape[1], 24), (0, 0, 0), -1)
-    cv2.putText(out, text, (6, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
-    return out
 
 
 def d415_figure(

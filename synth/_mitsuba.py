@@ -1,10 +1,12 @@
 """The project's one guarded import of ``mitsuba`` (Mitsuba 3), with the variant choice.
 
 Only the IR renderer imports Mitsuba, through :func:`import_mitsuba` inside the functions that
-render, so the rest of the project imports without it. ``auto`` picks a single-band variant
-(the IR imagers see one band): ``cuda_ad_mono`` when Dr.Jit finds a CUDA device, else
-``llvm_ad_mono``; the RGB variants (``llvm_ad_rgb``, ``cuda_ad_rgb``) give the same images
-three times over at about 1.5-2x the cost, and ``scalar_rgb`` needs no LLVM at all.
+render, so the rest of the project imports without it. ``auto`` picks ``cuda_ad_rgb`` when
+Dr.Jit finds a CUDA device, else ``llvm_ad_rgb``; the film stores luminance, and every IR
+material is grey, so the three channels are alike. The single-band ``*_mono`` variants give
+the same images and are not reliably faster (``bench/active_stereo.py`` on 2 CPU cores, mono
+over RGB time per IR pair, four runs: 0.92-1.03 at 640x360, 0.58-1.23 at 1280x720);
+``scalar_rgb`` needs no LLVM at all.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ def import_mitsuba(variant: str = "auto") -> ModuleType:
             f"(the llvm_* variants need an LLVM library, e.g. Debian's libllvm19): {e}"
         ) from e
     if variant == "auto":
-        variant = "cuda_ad_mono" if dr.has_backend(dr.JitBackend.CUDA) else "llvm_ad_mono"
+        variant = "cuda_ad_rgb" if dr.has_backend(dr.JitBackend.CUDA) else "llvm_ad_rgb"
     backend = {"llvm": dr.JitBackend.LLVM, "cuda": dr.JitBackend.CUDA}.get(variant[:4])
     if backend is not None and not dr.has_backend(backend):
         missing = (

@@ -115,6 +115,11 @@ class StereoCameraModel:
     num_disparities: int = 128
     """Disparities searched (a multiple of 16), in IR pixels of whatever resolution is
     simulated, as the D400 ASIC searches the same count at every resolution."""
+    block_px: int = 17
+    """Matching window edge at the native resolution, pixels; scaled with the simulated IR
+    width (to the nearest odd size, at least 3), so a window always spans the same number of
+    dots (17 at 1280x720, 9 at 640x360: a 9 px window at 1280 holds under one dot and fills
+    only 93-96% of a wall)."""
     subpixel_px: float = 1.0 / 32.0
     """Disparity quantisation, IR pixels."""
     depth_unit_m: float = 0.001
@@ -138,6 +143,11 @@ class StereoCameraModel:
         h = round(self.ir_height * w / self.ir_width)
         f = (w / 2) / math.tan(math.radians(self.ir_hfov_deg) / 2)
         return Intrinsics(fx=f, fy=f, cx=(w - 1) / 2, cy=(h - 1) / 2, width=w, height=h)
+
+    def block_px_at(self, width: int) -> int:
+        """The matching window edge for IR images ``width`` pixels wide (odd, >= 3)."""
+        size = self.block_px * (width or self.ir_width) / self.ir_width
+        return max(3, 2 * int(round((size - 1) / 2)) + 1)
 
     def sensor_spec(self) -> SensorSpec:
         """The geometry a SceneSpec carries: positions relative to the colour camera."""

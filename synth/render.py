@@ -124,7 +124,12 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
     simulator = None
     if cfg.artifacts.model == "active_stereo":
         as_cfg = cfg.artifacts.active_stereo
-        as_cfg = dataclasses.replace(as_cfg, threads=as_cfg.threads or cfg.render.threads)
+        as_cfg = dataclasses.replace(
+            as_cfg,
+            # The camera the scenes were drawn for (a preset or a YAML path), unless overridden.
+            camera=as_cfg.camera or cfg.scene.sensor,
+            threads=as_cfg.threads or cfg.render.threads,
+        )
         simulator = ActiveStereoSimulator(spec, as_cfg)
     records = []
     try:

@@ -45,7 +45,7 @@ class ActiveStereoConfig:
     spp: int = 16
     """Mitsuba samples per pixel."""
     variant: str = "auto"
-    """Mitsuba variant (``auto``: ``cuda_ad_mono`` with a GPU, else ``llvm_ad_mono``)."""
+    """Mitsuba variant (``auto``: ``cuda_ad_rgb`` with a GPU, else ``llvm_ad_rgb``)."""
     max_depth: int = 4
     """Longest light path, in segments (3 = one inter-reflection)."""
     ambient_bright: float = 0.03
@@ -54,7 +54,8 @@ class ActiveStereoConfig:
     """Ambient IR radiance of the ``dark`` lighting level."""
     materials: IRMaterialConfig = field(default_factory=IRMaterialConfig)
     match: MatchConfig = field(default_factory=MatchConfig)
-    """Matcher; its disparity range and subpixel step are replaced by the camera model's."""
+    """Matcher; its disparity range, subpixel step and window size (scaled to ``ir_width``)
+    are replaced by the camera model's."""
     threads: int = 0
     """Mitsuba render threads (0: Dr.Jit's default, all cores)."""
 
@@ -115,6 +116,7 @@ class ActiveStereoSimulator:
             min_disparity_px=cam.min_disparity_px,
             num_disparities=cam.num_disparities,
             subpixel_px=cam.subpixel_px,
+            block_px=cam.block_px_at(cfg.ir_width),
         )
         ambient = cfg.ambient_dark if spec.lighting_level == "dark" else cfg.ambient_bright
         if cfg.threads > 0:

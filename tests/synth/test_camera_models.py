@@ -99,3 +99,19 @@ def test_auto_exposure_sets_the_mean_level():
     e = exposure_for(img, cfg)
     dn = sensor_response(img, e, cfg, np.random.default_rng(2))
     assert dn.mean() / 255 == pytest.approx(0.2, rel=0.03)
+
+
+def test_example_camera_file_loads_and_scenes_take_its_geometry():
+    from realdata.config import load_config
+    from synth.render import SynthConfig
+    from synth.sampler import sample_scene
+
+    cam = load_camera_model("configs/cameras/my_d415.yaml")
+    assert cam.name == "my_d415" and cam.response.bits == 10
+    cfg = load_config(
+        SynthConfig,
+        "configs/synth/active_stereo.yaml",
+        ["scene.sensor=configs/cameras/my_d415.yaml"],
+    )
+    spec = sample_scene(cfg.scene, 0, 0)
+    assert spec.sensor == cam.sensor_spec() and spec.sensor.baseline_m == 0.055
