@@ -66,6 +66,56 @@ def cmd_preview(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    import yaml
+
+    from realdata import __version__
+    from realdata.config import to_dict
+    from synth.tune import TuneConfig, load_target, report_figure, report_markdown, tune
+
+    cfg = _load(args)
+    tcfg = load_config(TuneConfig, args.tune, args.tune_set)
+    frames = load_target(args.target, tcfg)
+    record = tune(frames, cfg.artifacts.parametric, tcfg)
+    tuned = dataclasses.replace(
+        cfg,
+        artifacts=dataclasses.replace(
+            cfg.artifacts, model="parametric", parametric=record["tuned"]
+        ),
+    )
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # A plain SynthConfig (usable as --config), the provenance in comments.
+    header = (
+        f"# Tuned by synth tune (metaldepth {__version__}) on {args.target}, starting from "
+        f"{args.config or 'the defaults'};\n# report: {out.stem}_report.md. Distance "
+        f"{record['distance_before']['total']:.4f} -> {record['distance_after']['total']:.4f}.\n"
+    )
+    out.write_text(header + yaml.safe_dump(to_dict(tuned), sort_keys=False))
+    figure = out.with_name(out.stem + "_stats.png")
+    report_figure(record, figure)
+    (out.with_name(out.stem + "_report.md")).write_text(
+        report_markdown(record, str(args.target), figure.name)
+    )
+    saved = {k: v for k, v in record.items() if k != "tuned"}
+    saved["tuned"] = to_dict(record["tuned"])
+    (out.with_name(out.stem + "_report.json")).write_text(json.dumps(saved, indent=1))
+    b, a = record["distance_before"]["total"], record["distance_after"]["total"]
+    print(f"distance {b:.4f} -> {a:.4f}; wrote {out} and {out.stem}_report.md")
+    return 0
+
+
+def cmd_degrade(args: argparse.Namespace) -> int:
+    from synth.degrade_dataset import degrade_dataset
+
+    cfg = _load(args)
+    n = degrade_dataset(args.source, args.out, cfg.artifacts.parametric, seed=args.seed)
+    print(f"wrote {n} frames to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="synth", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -122,6 +172,35 @@ def build_parser() -> argparse.ArgumentParser:
         "--set", nargs="*", default=[], metavar="KEY=VALUE", help="dotted config overrides"
     )
     pv.set_defaults(func=cmd_preview)
+    t = sub.add_parser("tune", help="fit the parametric model to a target's (measured, truth)")
+    t.add_argument("--target", type=Path, required=True, help="dataset of measured + truth")
+    t.add_argument("--config", type=Path, help="SynthConfig preset to start from")
+    t.add_argument("--out", type=Path, required=True, help="tuned SynthConfig YAML to write")
+    t.add_argument(
+        "--set",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="dotted overrides of the SynthConfig",
+    )
+    t.add_argument("--tune", type=Path, default=None, help="TuneConfig preset (configs/tune)")
+    t.add_argument(
+        "--tune-set",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="dotted overrides of the TuneConfig, e.g. maxiter=5",
+    )
+    t.set_defaults(func=cmd_tune)
+    d = sub.add_parser("degrade", help="re-make depth_raw of a dataset with the parametric model")
+    d.add_argument("--source", type=Path, required=True, help="dataset with truth and passes")
+    d.add_argument("--config", type=Path, help="SynthConfig whose artifacts.parametric is used")
+    d.add_argument("--out", type=Path, required=True, help="new dataset folder")
+    d.add_argument("--seed", type=int, default=0, help="seed of the model's generators")
+    d.add_argument(
+        "--set", nargs="*", default=[], metavar="KEY=VALUE", help="dotted config overrides"
+    )
+    d.set_defaults(func=cmd_degrade)
     return p
 
 

@@ -82,13 +82,21 @@ def scene_split(index: int, val_fraction: float) -> str:
 
 def material_maps(spec: SceneSpec, passes: ViewPasses) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(H, W) material id (uint16), metallic and roughness (float32) of each pixel."""
-    h, w = passes.depth.shape
+    return surface_maps(spec, passes.instance, passes.depth)
+
+
+def surface_maps(
+    spec: SceneSpec, instance: np.ndarray, depth: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(H, W) material id (uint16), metallic and roughness (float32) from the instance pass
+    (0 = table where there is depth) and the scene's materials."""
+    h, w = depth.shape
     mat_id = np.zeros((h, w), np.uint16)
     metallic = np.zeros((h, w), np.float32)
     rough = np.ones((h, w), np.float32)
-    table = (passes.instance == 0) & (passes.depth > 0)
+    table = (instance == 0) & (depth > 0)
     for mask, m in [(table, spec.table.material)] + [
-        (passes.instance == o.instance_id, o.material) for o in spec.objects
+        (instance == o.instance_id, o.material) for o in spec.objects
     ]:
         mat_id[mask], metallic[mask], rough[mask] = m.material_id, m.metallic, m.roughness
     return mat_id, metallic, rough
@@ -103,7 +111,11 @@ def sensor_view(spec: SceneSpec, view_index: int) -> SensorView:
         for light in spec.lights
     )
     return SensorView(
-        view.intrinsics, spec.sensor.baseline_m, spec.sensor.projector_offset_m, lights
+        view.intrinsics,
+        spec.sensor.baseline_m,
+        spec.sensor.projector_offset_m,
+        lights,
+        spec.sensor.ir_left_offset_m,
     )
 
 

@@ -50,9 +50,12 @@ class SensorView:
         baseline_m: distance between the IR imagers.
         projector_m: (3,) dot projector position.
         lights_m: (N, 3) positions of the scene's light sources.
+        ir_left_m: (3,) the left IR imager's position (the right one is ``baseline_m``
+            further along x); default the D415's, 15 mm right of the colour camera.
     """
 
     intrinsics: Intrinsics
     baseline_m: float
     projector_m: tuple[float, float, float]
     lights_m: tuple[tuple[float, float, float], ...]
+    ir_left_m: tuple[float, float, float] = (0.01506, 0.0, 0.0)
