@@ -49,8 +49,10 @@ class StatsConfig:
     """Bins with fewer target pixels are left out of the distance."""
     error_weight: float = 1.0
     """Weight of the error-quantile term."""
-    error_scale_mm_per_m2: float = 5.0
-    """Quantile difference, mm/m^2, that weighs as a hole-rate difference of 1."""
+    error_scale_mm_per_m2: float = 20.0
+    """Quantile difference, mm/m^2, that weighs as a hole-rate difference of 1. At 5 the
+    sampling noise of the tails of a few small frames outweighed hole-rate differences of
+    0.01, and a known edge band was recovered 0.5 px off; at 20 it is found within 0.35 px."""
     max_error_rel: float = 0.1
     """Errors beyond this fraction of the depth are outliers: counted in the quantiles as
     clipped to it."""

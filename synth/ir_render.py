@@ -160,19 +160,53 @@ def scene_meshes(spec: SceneSpec) -> list[tuple[str, trimesh.Trimesh, MaterialSp
     return meshes
 
 
-def raycast_depth(spec: SceneSpec, T_world_cam: np.ndarray, intr: Intrinsics) -> np.ndarray:
-    """(H, W) float32 true z-depth of the scene's meshes seen by a pinhole camera, metres (0 =
-    no surface), by ray casting through pixel centres (Embree when ``embreex`` is there)."""
-    mesh = trimesh.util.concatenate([m for _, m, _ in scene_meshes(spec)])
+def raycast_passes(
+    spec: SceneSpec, T_world_cam: np.ndarray, intr: Intrinsics
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Geometry passes of the scene's meshes by ray casting through pixel centres (Embree
+    when ``embreex`` is there), without Blender.
+
+    Returns:
+        depth: (H, W) float32 true z-depth, metres, 0 = no surface.
+        normals: (H, W, 3) float32 unit face normals in the camera frame (OpenCV axes),
+            facing the camera.
+        instance: (H, W) uint16, the part's ``instance_id``, 0 = table or nothing.
+    """
+    meshes = scene_meshes(spec)
+    mesh = trimesh.util.concatenate([m for _, m, _ in meshes])
+    ids = np.concatenate(
+        [
+            np.full(len(m.faces), 0 if name == "table" else int(name.split("_")[1]), np.uint16)
+            for name, m, _ in meshes
+        ]
+    )
     T = np.asarray(T_world_cam, np.float64)
     rays = pixel_rays(intr).reshape(-1, 3)
     dirs = rays @ T[:3, :3].T
     origins = np.broadcast_to(T[:3, 3], dirs.shape)
-    hits, ray_idx, _ = mesh.ray.intersects_location(origins, dirs, multiple_hits=False)
-    depth = np.zeros(intr.width * intr.height)
+    hits, ray_idx, tri = mesh.ray.intersects_location(origins, dirs, multiple_hits=False)
+    n_px = intr.width * intr.height
+    depth = np.zeros(n_px)
+    normals = np.zeros((n_px, 3))
+    instance = np.zeros(n_px, np.uint16)
     # z along the optical axis: the hit's offset projected on the camera's z axis.
     depth[ray_idx] = (hits - T[:3, 3]) @ T[:3, 2]
-    return depth.reshape(intr.height, intr.width).astype(np.float32)
+    n_cam = mesh.face_normals[tri] @ T[:3, :3]
+    facing = (n_cam * rays[ray_idx]).sum(-1) > 0
+    n_cam[facing] *= -1
+    normals[ray_idx] = n_cam
+    instance[ray_idx] = ids[tri]
+    shape = (intr.height, intr.width)
+    return (
+        depth.reshape(shape).astype(np.float32),
+        normals.reshape(*shape, 3).astype(np.float32),
+        instance.reshape(shape),
+    )
+
+
+def raycast_depth(spec: SceneSpec, T_world_cam: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """(H, W) float32 true z-depth of the scene's meshes, metres (see :func:`raycast_passes`)."""
+    return raycast_passes(spec, T_world_cam, intr)[0]
 
 
 class IRSceneRenderer:
