@@ -52,9 +52,11 @@ TUNABLE: dict[str, tuple[float, float]] = {
     "smooth_metal_dropout": (0.0, 1.0),
     "smooth_metal_roughness": (0.05, 1.0),
     "grazing_start_deg": (40.0, 85.0),
+    "grazing_full_deg": (60.0, 90.0),
     "dropout_blob_px": (0.0, 8.0),
     "dent_weight": (0.0, 1.0),
     "disparity_noise_px": (0.01, 0.5),
+    "disparity_offset_px": (-0.5, 0.5),
     "blob_noise_px": (0.0, 0.5),
 }
 """Parameters ``synth tune`` can fit, with their default search bounds (their units are in
@@ -67,12 +69,15 @@ class TuneConfig:
 
     params: tuple[str, ...] = (
         "edge_band_px",
+        "flying_pixel_fraction",
         "specular_dropout",
         "smooth_metal_dropout",
         "smooth_metal_roughness",
         "grazing_start_deg",
+        "grazing_full_deg",
         "dropout_blob_px",
         "disparity_noise_px",
+        "disparity_offset_px",
         "blob_noise_px",
     )
     """Parameters to fit (keys of ``synth.tune.TUNABLE``); the others keep the start config's

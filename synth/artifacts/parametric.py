@@ -89,6 +89,9 @@ class ParametricConfig:
     disparity_noise_px: float = 0.08
     """Standard deviation of the per-pixel disparity error, IR pixels (Intel's subpixel
     figure s)."""
+    disparity_offset_px: float = 0.0
+    """Constant disparity error, IR pixels (a calibration offset; > 0 reads nearer). The real
+    D415 sample's IR pair and depth stream differ by +0.665 px (``bench/real_stereo.py``)."""
     blob_noise_px: float = 0.05
     """Standard deviation of the spatially correlated disparity error, IR pixels."""
     blob_noise_scale_px: float = 16.0
@@ -343,6 +346,8 @@ def stereo_noise(
     noise = rng.standard_normal(depth.shape, dtype=np.float32)
     noise *= np.float32(cfg.disparity_noise_px)
     disp += noise
+    if cfg.disparity_offset_px:
+        disp += np.float32(cfg.disparity_offset_px)
     if cfg.blob_noise_px > 0:
         blob = _coarse_gaussian(depth.shape, cfg.blob_noise_scale_px, rng)
         blob *= np.float32(cfg.blob_noise_px)

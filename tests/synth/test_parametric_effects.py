@@ -100,6 +100,7 @@ CASES = [
     ("dent_max_distance_m", 0.02, 0.3, table_bias, True, {"dent_weight": 1.0}),
     ("disparity_noise_px", 0.02, 0.4, error_iqr, True, {}),
     ("blob_noise_px", 0.0, 0.4, error_iqr, True, {}),
+    ("disparity_offset_px", -0.3, 0.3, table_bias, False, {}),
     ("subpixel_px", 0.0, 0.25, error_iqr, True, {}),
     ("min_depth_m", 0.3, 0.75, all_holes, True, {}),
     ("max_depth_m", 0.75, 3.0, all_holes, False, {}),
