@@ -17,15 +17,17 @@ Runs, in one command on this machine:
    with ``os.sched_setaffinity``: another benchmark may share the two cores, and pinning
    could tie the child to the busy one while a single thread lets the scheduler use the
    free one. The child's CPU time per frame (``time.process_time``, all its threads) next to
-   the wall time shows it: CPU / wall <= 1, below 1 when the child waited for a core; then
-   frames/s by CPU time (1 / median CPU seconds per frame) is the better estimate of the
-   model with a core to itself. Per view: one warm-up call with the generator
+   the wall time shows it (and the CPU seconds of each of its threads, from ``/proc``):
+   CPU / wall <= 1, below 1 when the child waited for a core; then frames/s by CPU time
+   (1 / median CPU seconds per frame) is the better estimate of the model with a core to
+   itself. Per view: one warm-up call with the generator
    ``synth render`` uses (``artifact_rng(seed, scene, view)``; its output gives the hole
    fraction), then ``--repeats`` timed calls; frames/s = 1 / median time per frame, and the
    fastest frame. Two configurations: the default (raw depth stream) and the RealSense
    post-processing (spatial filter + ``farthest_from_around`` hole filling). Then a cProfile
-   of the default configuration over the same views (top functions in the JSON, and in the
-   table file when the model is under the 30 frames/s goal).
+   (CPU-time clock) of the default configuration over the same views, 5 calls each (top
+   functions in the JSON, and in the table file when the model is under the 30 frames/s
+   goal).
 3. Active-stereo simulator (``ActiveStereoSimulator(spec, ActiveStereoConfig(ir_width=640,
    spp=16)).degrade(view, rng)``: Mitsuba IR pair, sensor noise, SGBM, registration into the
    colour camera) in a second child process with ALL cores (Dr.Jit's and OpenCV's default
@@ -89,9 +91,14 @@ def hole_fraction(depth: np.ndarray, truth: np.ndarray) -> float:
     return float((depth[on] <= 0).mean())
 
 
-def thread_count() -> int:
-    """OS threads of this process now."""
-    return len(os.listdir("/proc/self/task"))
+def thread_cpu_s() -> list[float]:
+    """CPU seconds (user + system) of each OS thread of this process so far."""
+    tick, out = os.sysconf("SC_CLK_TCK"), []
+    for tid in sorted(os.listdir("/proc/self/task")):
+        stat = Path(f"/proc/self/task/{tid}/stat").read_text()
+        fields = stat.rsplit(")", 1)[1].split()  # after the command name
+        out.append((int(fields[11]) + int(fields[12])) / tick)  # utime, stime
+    return out
 
 
 def write_views(args, path: Path) -> dict:
@@ -153,7 +160,7 @@ def parametric_child(args) -> dict:
     }
     rows = []
     for name, pcfg in configs.items():
-        wall, cpu, holes = [], [], []
+        wall, cpu, holes, per_view = [], [], [], []
         for k, vi, spec, passes in views:
             sensor = sensor_view(spec, vi)
             depth = degrade(passes, sensor, pcfg, artifact_rng(args.seed, k, vi))  # warm-up
@@ -164,6 +171,14 @@ def parametric_child(args) -> dict:
                 degrade(passes, sensor, pcfg, rng)
                 wall.append(time.perf_counter() - t0)
                 cpu.append(time.process_time() - c0)
+            per_view.append(
+                {
+                    "scene": k,
+                    "view": vi,
+                    "median_s": float(np.median(wall[-args.repeats :])),
+                    "cpu_s_median": float(np.median(cpu[-args.repeats :])),
+                }
+            )
         med = float(np.median(wall))
         rows.append(
             {
@@ -177,12 +192,14 @@ def parametric_child(args) -> dict:
                 "cpu_s_median": float(np.median(cpu)),
                 "cpu_over_wall": float(np.sum(cpu) / np.sum(wall)),
                 "hole_fraction": holes,
+                "per_view": per_view,
                 "load_avg_after": load_avg(),
             }
         )
-        print(json.dumps({k: v for k, v in rows[-1].items() if k != "hole_fraction"}), flush=True)
+        skip = ("hole_fraction", "per_view")
+        print(json.dumps({k: v for k, v in rows[-1].items() if k not in skip}), flush=True)
     # Profile: the default configuration, every view, a few calls each.
-    profiler, n = cProfile.Profile(), 0
+    profiler, n = cProfile.Profile(time.process_time), 0  # CPU time: robust to load
     profiler.enable()
     for k, vi, spec, passes in views:
         sensor, rng = sensor_view(spec, vi), np.random.default_rng([args.seed, k, vi])
@@ -207,7 +224,7 @@ def parametric_child(args) -> dict:
         "rows": rows,
         "profile_frames": n,
         "profile_top": top[:15],
-        "threads": thread_count(),
+        "thread_cpu_s": thread_cpu_s(),
         "env": {v: os.environ.get(v) for v in ONE_THREAD},
         "cv2_threads": cv2.getNumThreads(),
     }
@@ -343,11 +360,14 @@ def tables(result: dict) -> str:
         f"{'met' if par['fps_median'] >= GOAL_FPS else 'NOT met'} "
         f"(best frame {par['fps_best']:.1f} frames/s, by CPU time "
         f"{1 / par['cpu_s_median']:.1f}). CPU / wall below 1 (cores x 1 for one thread) means "
-        "the process waited for a core: the machine was shared.",
+        "the process waited for a core: the machine was shared. CPU seconds of each of the "
+        "child's threads: "
+        f"{', '.join(f'{c:.2f}' for c in result['parametric']['thread_cpu_s'])}.",
         f"Active stereo: {a['variant']}, {a['spp']} spp, IR {a['ir_width']} px wide, Dr.Jit "
         f"threads {a['drjit_threads']}, OpenCV threads {a['cv2_threads']}; median over "
         f"{phys['frames']} views (the process's first view left out); of which IR-pair render "
-        f"{a['render_s_median']:.2f} s. First view (JIT compile) {a['first_view_s']:.2f} s; "
+        f"{a['render_s_median']:.2f} s. First view {a['first_view_s']:.2f} s (Dr.Jit compiles "
+        "its kernels there unless its on-disk kernel cache has them from an earlier run); "
         f"simulator construction per scene "
         f"{', '.join(f'{s:.2f}' for s in a['construct_s'])} s (Mitsuba import "
         f"{a['import_mitsuba_s']:.2f} s apart); CPU-time ratio physical / parametric "
@@ -360,7 +380,8 @@ def tables(result: dict) -> str:
         lines += [
             "",
             f"cProfile of the parametric model (default config, "
-            f"{result['parametric']['profile_frames']} frames), top functions by own time",
+            f"{result['parametric']['profile_frames']} frames, CPU-time clock), top functions "
+            "by own time",
             "",
             "| function | calls/frame | own ms/frame | cumulative ms/frame |",
             "|---|---:|---:|---:|",

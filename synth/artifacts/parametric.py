@@ -21,7 +21,8 @@ Effects, in the order applied (each a field of :class:`ParametricConfig`, with i
 
 Random fields are drawn on a coarse grid and resized (a correlated field costs a fraction of
 a full-resolution one), so the model runs at well over 30 frames/s at 640x360 on one core
-(``bench/artifacts.py``). Randomness only from the generator passed in.
+(``bench/artifacts.py``: 34 frames/s by CPU time, 31 by wall clock on a shared 2-core
+machine). Randomness only from the generator passed in.
 """
 
 from __future__ import annotations
@@ -122,6 +123,21 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
+def _normal(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """(H, W) float32 standard normal samples by Box-Muller from float32 uniforms (about half
+    the cost of ``Generator.standard_normal`` at this size)."""
+    n = shape[0] * shape[1]
+    m = (n + 1) // 2
+    u1 = rng.random(m, dtype=np.float32)
+    u2 = rng.random(m, dtype=np.float32)
+    r = np.sqrt(-2.0 * np.log1p(-u1))  # 1 - u1 in (0, 1]: no log(0)
+    a = np.float32(2 * np.pi) * u2
+    out = np.empty(2 * m, np.float32)
+    out[:m] = r * np.cos(a)
+    out[m:] = r * np.sin(a)
+    return out[:n].reshape(shape)
+
+
 def _coarse_gaussian(
     shape: tuple[int, int], scale_px: float, rng: np.random.Generator
 ) -> np.ndarray:
@@ -183,7 +199,8 @@ def edge_holes(
     flying = none
     if cfg.flying_pixel_fraction > 0:
         ring = near & (dist > band) & (dist <= band + 1.0)
-        flying = ring & (rng.random(depth.shape, dtype=np.float32) < cfg.flying_pixel_fraction)
+        flying = ring.copy()
+        flying[ring] = rng.random(int(ring.sum()), dtype=np.float32) < cfg.flying_pixel_fraction
     return holes, flying
 
 
@@ -256,7 +273,9 @@ def _dropout(points, passes, v, sensor, cfg) -> np.ndarray:
         for source in (sensor.projector_m, *sensor.lights_m):
             to_src = np.asarray(source, np.float32) - pm
             to_src /= np.maximum(np.sqrt(_dot(to_src, to_src)), 1e-12)[:, None]
-            angle = np.arccos(np.clip(_dot(mirror, to_src), -1.0, 1.0))
+            # The chord between the unit vectors, sqrt(2 - 2 cos), stands for the angle: within
+            # 3% below 50 degrees, where the lobes are (and no arccos).
+            angle = np.sqrt(np.maximum(2.0 - 2.0 * _dot(mirror, to_src), 0.0))
             km *= 1.0 - cfg.specular_dropout * met * np.exp(-((angle / lobe) ** 2))
         smooth = np.clip(1.0 - rough / max(cfg.smooth_metal_roughness, 1e-6), 0.0, 1.0)
         km *= 1.0 - cfg.smooth_metal_dropout * met * smooth
@@ -300,22 +319,28 @@ def dent_depth(
     ys, xs = ys[sel], xs[sel]
     p = _rays(intr)[ys, xs] * depth[ys, xs][:, None]
     n = passes.normals[ys, xs].astype(np.float32)
-    r = np.sqrt((p * p).sum(-1))
+    r = np.sqrt(_dot(p, p))
     v = p / r[:, None]
-    refl = v - 2.0 * (v * n).sum(-1)[:, None] * n
+    refl = v - 2.0 * _dot(v, n)[:, None] * n
     hit_t = np.full(p.shape[0], np.inf, np.float32)
     own = passes.instance[ys, xs]
+    live = np.arange(p.shape[0])
     for t in np.linspace(cfg.dent_max_distance_m / steps, cfg.dent_max_distance_m, steps):
-        q = p + np.float32(t) * refl
+        q = p[live] + np.float32(t) * refl[live]
         z = q[:, 2]
         ok = z > 1e-3
-        u = np.round(intr.fx * q[:, 0] / np.where(ok, z, 1) + intr.cx).astype(np.int64)
-        vv = np.round(intr.fy * q[:, 1] / np.where(ok, z, 1) + intr.cy).astype(np.int64)
+        zs = np.where(ok, z, 1.0)
+        u = np.rint(intr.fx * q[:, 0] / zs + intr.cx).astype(np.int64)
+        vv = np.rint(intr.fy * q[:, 1] / zs + intr.cy).astype(np.int64)
         ok &= (u >= 0) & (u < w) & (vv >= 0) & (vv < h)
-        buf = np.where(ok, depth[np.clip(vv, 0, h - 1), np.clip(u, 0, w - 1)], 0.0)
-        other = passes.instance[np.clip(vv, 0, h - 1), np.clip(u, 0, w - 1)] != own
-        hit = ok & other & (buf > 0) & (z > buf) & (z < buf + 0.05) & ~np.isfinite(hit_t)
-        hit_t[hit] = t
+        flat = np.where(ok, vv * w + u, 0)
+        buf = depth.ravel()[flat]
+        other = passes.instance.ravel()[flat] != own[live]
+        hit = ok & other & (buf > 0) & (z > buf) & (z < buf + 0.05)
+        hit_t[live[hit]] = t
+        live = live[~hit & (z > 1e-3)]
+        if live.size == 0:
+            break
     found = np.isfinite(hit_t)
     offset = np.zeros(depth.shape, np.float32)
     if found.any():
@@ -343,7 +368,7 @@ def stereo_noise(
     fb = np.float32(f_ir * sensor.baseline_m)
     valid = depth > 0
     disp = np.divide(fb, depth, out=np.zeros(depth.shape, np.float32), where=valid)
-    noise = rng.standard_normal(depth.shape, dtype=np.float32)
+    noise = _normal(depth.shape, rng)
     noise *= np.float32(cfg.disparity_noise_px)
     disp += noise
     if cfg.disparity_offset_px:
@@ -394,20 +419,24 @@ def degrade(
             lost |= occluded(depth, intr, far, cfg.occlusion_tolerance_px)
     holes, flying = edge_holes(depth, cfg, rng)
     lost |= holes
-    p = dropout_probability(passes, sensor, cfg, step=2 if w >= 320 else 1)
+    p = dropout_probability(passes, sensor, cfg, step=3 if w >= 480 else 2 if w >= 320 else 1)
     g = _coarse_gaussian((h, w), cfg.dropout_blob_px, rng)
     risky = p > 0
-    lost[risky] |= ndtr(g[risky]) < p[risky]
+    if risky.mean() > 0.3:  # e.g. a metal table: the whole image at once is cheaper
+        lost |= ndtr(g) < p
+    elif risky.any():
+        lost[risky] |= ndtr(g[risky]) < p[risky]
     measured = dent_depth(depth, passes, intr, cfg)
     if flying.any():
-        valid = np.where(depth > 0, depth, np.nan)
         k = 2 * int(np.ceil(cfg.edge_band_px * (1 + cfg.edge_band_jitter))) + 3
-        near = -cv2.dilate(np.nan_to_num(-valid, nan=-np.inf), np.ones((k, k), np.uint8))
-        far = cv2.dilate(np.nan_to_num(valid, nan=-np.inf), np.ones((k, k), np.uint8))
+        kernel = np.ones((k, k), np.uint8)
+        # The nearest and farthest surface around: no-depth pixels (0) never win the max.
+        far = cv2.dilate(depth, kernel)
+        near = cv2.erode(np.where(depth > 0, depth, np.float32(1e9)), kernel)
         t = rng.random(int(flying.sum()), dtype=np.float32)
         measured = measured.copy()
         measured[flying] = near[flying] + t * (far[flying] - near[flying])
-    noisy = stereo_noise(measured, sensor, cfg, rng)
-    out = np.where(lost | (depth <= 0), 0.0, noisy).astype(np.float32)
-    out[(out < cfg.min_depth_m) | (out > cfg.max_depth_m)] = 0.0
+    out = stereo_noise(measured, sensor, cfg, rng)
+    lost |= (out < cfg.min_depth_m) | (out > cfg.max_depth_m)  # also no surface: out = 0
+    out[lost] = 0.0
     return postprocess(out, cfg.postprocess)

@@ -271,6 +271,8 @@ def postprocess(depth: np.ndarray, cfg: PostprocessConfig) -> np.ndarray:
     Returns:
         (H, W) float32 post-processed depth, metres, 0 = invalid.
     """
+    if not cfg.spatial and cfg.hole_filling == "none":
+        return np.asarray(depth, np.float32)
     d = _clean(depth)
     if cfg.spatial:
         d = spatial_filter(d, cfg.spatial_alpha, cfg.spatial_delta_m, cfg.spatial_iterations)
