@@ -39,6 +39,7 @@ SPLITS = ("train", "val", "test")
 SYNTHETIC_DEPTH_SCALE = 1e-4
 
 # Optional per-view images: name -> (kind). Kinds decide encoding and validation.
+# ``confidence``: the fusion's observation weight of depth_gt, uint16 (0 = no surface).
 OPTIONAL_IMAGES = {
     "depth_true": "depth",
     "normals": "normals",
@@ -46,6 +47,7 @@ OPTIONAL_IMAGES = {
     "material": "ids",
     "ir_left": "ir",
     "ir_right": "ir",
+    "confidence": "ids",
 }
 
 

@@ -20,7 +20,7 @@ Effects, in the order applied (each a field of :class:`ParametricConfig`, with i
    spatial and hole-filling filters.
 
 Random fields are drawn on a coarse grid and resized (a correlated field costs a fraction of
-a full-resolution one), so the model runs at well over 30 frames/s at 640x360 on one core
+a full-resolution one), so the model runs at over 30 frames/s at 640x360 on one core
 (``bench/artifacts.py``: 34 frames/s by CPU time, 31 by wall clock on a shared 2-core
 machine). Randomness only from the generator passed in.
 """
