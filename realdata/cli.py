@@ -62,6 +62,26 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_import(args: argparse.Namespace) -> int:
+    """Import real captures (capture layout, RealSense dumps, ClearGrasp, .bag)."""
+    from realdata.importers import import_capture_layout
+
+    try:
+        n = import_capture_layout(
+            args.layout,
+            args.src,
+            args.out,
+            name=args.name,
+            val_fraction=args.val_fraction,
+            every=args.every,
+        )
+    except FrameError as err:
+        print(f"realdata import: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {n} frames to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="realdata", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -71,6 +91,21 @@ def build_parser() -> argparse.ArgumentParser:
             "dataset", type=Path, help="dataset root (with dataset.json and frames.jsonl)"
         )
         sp.set_defaults(func=func)
+    from realdata.importers import LAYOUTS
+
+    im = sub.add_parser("import", help=cmd_import.__doc__)
+    im.add_argument("src", type=Path, help="capture folder, dump folder or .bag file")
+    im.add_argument("--layout", choices=LAYOUTS, required=True, help="how src is laid out")
+    im.add_argument("--out", type=Path, required=True, help="frame-format dataset to write")
+    im.add_argument("--name", default="", help="dataset name (default: src's name)")
+    im.add_argument(
+        "--val-fraction",
+        type=float,
+        default=1.0,
+        help="fraction of scenes in the val split (1 = all: real data validates)",
+    )
+    im.add_argument("--every", type=int, default=30, help=".bag: keep every n-th frame pair")
+    im.set_defaults(func=cmd_import)
     return p
 
 
