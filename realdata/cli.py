@@ -106,6 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     im.add_argument("--every", type=int, default=30, help=".bag: keep every n-th frame pair")
     im.set_defaults(func=cmd_import)
+    from realdata.nyuv2 import add_parser as add_nyuv2_parser
+
+    add_nyuv2_parser(sub)
     return p
 
 
