@@ -109,6 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     from realdata.nyuv2 import add_parser as add_nyuv2_parser
 
     add_nyuv2_parser(sub)
+    from realdata.calibration import add_parsers as add_calibration_parsers
+
+    add_calibration_parsers(sub)
     return p
 
 
