@@ -1,4 +1,4 @@
-"""``realdata``: inspect and validate frame-format datasets."""
+"""``realdata``: import, calibrate, fuse, inspect and validate frame-format datasets."""
 
 from __future__ import annotations
 
@@ -112,6 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     from realdata.calibration import add_parsers as add_calibration_parsers
 
     add_calibration_parsers(sub)
+    from realdata.fusion import add_parser as add_fusion_parser
+
+    add_fusion_parser(sub)
     return p
 
 
