@@ -22,8 +22,9 @@ fields ``width, height, ppx, ppy, fx, fy``, at the top level or under ``"color"`
 (the measured depth, metres) and ``<n>-opaque-depth-img.exr`` (the same scene with opaque
 objects: the truth); one scene per folder.
 
-``bag`` (a RealSense ``.bag`` recording): read with ``pyrealsense2`` (the optional ``bag``
-extra), depth aligned to colour, every ``--every``-th frame pair.
+``bag`` (a RealSense recording: ``.bag``, or ``.db3`` as librealsense >= 2.56 records):
+read with ``pyrealsense2`` (the optional ``bag`` extra), depth aligned to colour, every
+``--every``-th frame pair.
 
 Every depth image is checked for plausible units before it is written
 (:func:`check_depth_units`): metres stored as integers, or millimetres read as metres, are
@@ -306,7 +307,8 @@ def iter_bag(src: Path, every: int = 30) -> Iterator[RawView]:
     cfg.enable_device_from_file(str(src), repeat_playback=False)
     profile = pipe.start(cfg)
     profile.get_device().as_playback().set_real_time(False)
-    scale = profile.get_device().first_depth_sensor().get_depth_scale()
+    # librealsense holds the scale as float32 (0.001 comes back as 0.0010000000475).
+    scale = float(f"{profile.get_device().first_depth_sensor().get_depth_scale():.7g}")
     align = rs.align(rs.stream.color)
     k = 0
     try:

@@ -133,3 +133,72 @@ def test_missing_intrinsics_and_bag_without_pyrealsense_are_named(tmp_path):
         (tmp_path / "x.bag").write_bytes(b"")
         with pytest.raises(FrameError, match=r"pyrealsense2.*\[bag\]"):
             import_capture_layout("bag", tmp_path / "x.bag", tmp_path / "ds_bag")
+
+
+def _record(path, depths_mm, W=64, H=48):
+    """A recording made with librealsense's software device and recorder (no camera)."""
+    import time
+
+    rs = pytest.importorskip("pyrealsense2")
+    dev = rs.software_device()
+    ds, cs = dev.add_sensor("Depth"), dev.add_sensor("Color")
+
+    def stream(kind, uid, fmt, bpp):
+        i = rs.intrinsics()
+        i.width, i.height, i.fx, i.fy, i.ppx, i.ppy = W, H, 60.0, 60.0, 31.5, 23.5
+        i.model, i.coeffs = rs.distortion.none, [0.0] * 5
+        v = rs.video_stream()
+        v.type, v.index, v.uid, v.width, v.height, v.fps, v.bpp, v.fmt = (
+            kind,
+            0,
+            uid,
+            W,
+            H,
+            30,
+            bpp,
+            fmt,
+        )
+        v.intrinsics = i
+        return v
+
+    dp = ds.add_video_stream(stream(rs.stream.depth, 0, rs.format.z16, 2))
+    cp = cs.add_video_stream(stream(rs.stream.color, 1, rs.format.rgb8, 3))
+    ds.add_read_only_option(rs.option.depth_units, 0.001)
+    e = rs.extrinsics()
+    e.rotation, e.translation = [1, 0, 0, 0, 1, 0, 0, 0, 1], [0, 0, 0]
+    dp.register_extrinsics_to(cp, e)
+    rec = rs.recorder(str(path), dev)
+    ds.open(dp)
+    cs.open(cp)
+    q = rs.frame_queue(10)
+    ds.start(q)
+    cs.start(q)
+    for k, mm in enumerate(depths_mm):
+        for sensor, prof, arr, bpp in (
+            (ds, dp, np.full((H, W), mm, np.uint16), 2),
+            (cs, cp, np.full((H, W, 3), 40 * k, np.uint8), 3),
+        ):
+            f = rs.software_video_frame()
+            f.pixels, f.stride, f.bpp = arr, W * bpp, bpp
+            f.timestamp, f.frame_number = k * 33.0, k
+            f.domain = rs.timestamp_domain.hardware_clock
+            f.profile = prof.as_video_stream_profile()
+            sensor.on_video_frame(f)
+        time.sleep(0.05)
+    ds.stop()
+    cs.stop()
+    ds.close()
+    cs.close()
+    del rec
+
+
+def test_realsense_recording_is_read_with_the_device_depth_units(tmp_path):
+    path = tmp_path / "session.db3"  # librealsense >= 2.56 records rosbag2 (.db3)
+    _record(path, [700, 800, 900, 1000])
+    out = tmp_path / "ds"
+    n = import_capture_layout("bag", path, out, every=1)
+    frames = list(iter_frames(out))
+    assert n == len(frames) >= 2  # the recorder may drop the first frameset
+    depths = sorted(round(float(f.depth_raw[10, 10]), 3) for f in frames)
+    assert set(depths) <= {0.7, 0.8, 0.9, 1.0}
+    assert frames[0].camera.intrinsics.fx == 60.0 and frames[0].camera.depth_scale == 0.001
