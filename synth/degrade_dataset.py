@@ -18,6 +18,7 @@ import numpy as np
 from realdata.config import to_dict
 from realdata.frames import (
     DatasetWriter,
+    FrameError,
     load_frame,
     read_dataset_meta,
     read_manifest,
@@ -43,6 +44,14 @@ def degrade_dataset(
         "parametric": to_dict(cfg),
         "source_generator": meta.get("generator", {}),
     }
+    if (out / "dataset.json").exists():
+        old = read_dataset_meta(out).get("generator", {})
+        if (old.get("seed"), old.get("parametric")) != (seed, generator["parametric"]):
+            raise FrameError(
+                out / "dataset.json",
+                "made with another seed or parametric config; resuming into it would mix "
+                "frames: use the same ones or a new --out",
+            )
     writer = DatasetWriter(
         out,
         name=name or f"{meta.get('name', 'dataset')}-parametric",

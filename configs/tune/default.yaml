@@ -1,7 +1,8 @@
 # synth tune settings (keys of synth.tune.TuneConfig): which parameters of the parametric
 # model to fit, within which bounds, how hard to search, and the statistics compared.
 params: [edge_band_px, flying_pixel_fraction, specular_dropout, smooth_metal_dropout,
-         smooth_metal_roughness, grazing_start_deg, grazing_full_deg, dropout_blob_px,
+         smooth_metal_roughness, grazing_start_deg, grazing_full_deg, grazing_max_dropout,
+         dropout_blob_px,
          disparity_noise_px, disparity_offset_px, blob_noise_px]
 bounds: {}            # e.g. {edge_band_px: [0.5, 4.0]}; defaults in synth.tune.TUNABLE
 seed: 0

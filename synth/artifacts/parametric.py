@@ -77,7 +77,10 @@ class ParametricConfig:
     grazing_start_deg: float = 70.0
     """Angle between the view ray and the surface normal where grazing dropout starts, degrees."""
     grazing_full_deg: float = 88.0
-    """Angle at which grazing dropout is certain, degrees."""
+    """Angle at which grazing dropout reaches ``grazing_max_dropout``, degrees (never below
+    ``grazing_start_deg`` + 1)."""
+    grazing_max_dropout: float = 1.0
+    """Dropout probability at and beyond ``grazing_full_deg`` (1 = certain)."""
     dropout_blob_px: float = 2.0
     """Correlation length of the dropout field, pixels (0 = independent pixels)."""
     dent_weight: float = 0.5
@@ -284,8 +287,9 @@ def _dropout(points, passes, v, sensor, cfg) -> np.ndarray:
     grazing = cos_view < np.cos(np.deg2rad(cfg.grazing_start_deg))
     if grazing.any():
         angle = np.rad2deg(np.arccos(np.clip(cos_view[grazing], 0.0, 1.0)))
-        span = max(cfg.grazing_full_deg - cfg.grazing_start_deg, 1e-6)
-        keep[grazing] *= 1.0 - np.clip((angle - cfg.grazing_start_deg) / span, 0.0, 1.0)
+        span = max(cfg.grazing_full_deg - cfg.grazing_start_deg, 1.0)
+        ramp = np.clip((angle - cfg.grazing_start_deg) / span, 0.0, 1.0)
+        keep[grazing] *= 1.0 - cfg.grazing_max_dropout * ramp
     return 1.0 - keep
 
 

@@ -94,6 +94,7 @@ CASES = [
     ("smooth_metal_roughness", 0.15, 1.0, metal_holes, True, {"smooth_metal_dropout": 0.5}),
     ("grazing_start_deg", 45.0, 80.0, all_holes, False, {"grazing_full_deg": 89.0}),
     ("grazing_full_deg", 65.0, 89.0, all_holes, False, {"grazing_start_deg": 60.0}),
+    ("grazing_max_dropout", 0.2, 1.0, all_holes, True, {"grazing_start_deg": 50.0}),
     ("dropout_blob_px", 0.0, 6.0, hole_clumping, True, {"smooth_metal_dropout": 0.5}),
     ("dent_weight", 0.0, 1.0, table_bias, True, {}),
     ("dent_max_roughness", 0.12, 1.0, table_bias, True, {"dent_weight": 1.0}),

@@ -165,9 +165,23 @@ def test_synth_degrade_remakes_depth_raw_on_the_same_geometry(target_dataset, tm
     frames = load_target(root, TuneConfig())
     default = simulated_summary(frames, ParametricConfig(), StatsConfig(), 123)
     assert distance(default, a, StatsConfig())["total"] > 0.1
-    # A rerun skips what is there.
-    assert synth_main(["degrade", "--source", str(root), "--out", str(out)]) == 0
+    # A rerun with the same settings skips what is there; other settings are refused.
+    same = [
+        "degrade",
+        "--source",
+        str(root),
+        "--out",
+        str(out),
+        "--seed",
+        "123",
+        "--set",
+        "artifacts.parametric.edge_band_px=3.0",
+        "artifacts.parametric.disparity_noise_px=0.2",
+        "artifacts.parametric.smooth_metal_dropout=0.6",
+    ]
+    assert synth_main(same) == 0
     assert len(read_manifest(out)) == 6
+    assert synth_main(["degrade", "--source", str(root), "--out", str(out)]) == 2
 
 
 def test_tune_preset_loads():
