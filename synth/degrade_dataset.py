@@ -10,6 +10,7 @@ already in the output are skipped, so a killed run resumes.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from pathlib import Path
 
@@ -19,13 +20,12 @@ from realdata.config import to_dict
 from realdata.frames import (
     DatasetWriter,
     FrameError,
-    load_frame,
     read_dataset_meta,
     read_manifest,
     write_frame_files,
 )
 from synth.artifacts.parametric import ParametricConfig, degrade
-from synth.tune import TuneConfig, load_target
+from synth.tune import TuneConfig, iter_target
 
 
 def degrade_dataset(
@@ -59,23 +59,16 @@ def degrade_dataset(
         generator=generator,
         licence=meta.get("licence", "unspecified"),
     )
-    recs = {r.id: r for r in read_manifest(source)}
-    targets = load_target(source, TuneConfig(max_frames=0))
-    order = {rid: i for i, rid in enumerate(recs)}
+    recs = read_manifest(source)
+    order = {r.id: i for i, r in enumerate(recs)}
+    todo = [r for r in recs if not writer.has(r.id)]
     written = 0
-    for t in targets:
-        rec = recs[t.id]
-        if writer.has(rec.id):
-            continue
+    for rec, f, t in iter_target(source, TuneConfig(max_frames=0), todo):
         rng = np.random.default_rng(np.random.SeedSequence([seed, order[rec.id]]))
         depth_raw = degrade(t.passes, t.sensor, cfg, rng)
-        extras_names = [n for n in ("normals", "instance", "material") if n in rec.paths]
-        f = load_frame(source, rec, extras_names)
         sensor = dict(f.camera.sensor, artifacts="parametric")
         sensor.pop("ir_intrinsics", None)
-        camera = type(f.camera)(
-            f.camera.intrinsics, f.camera.T_world_cam, f.camera.depth_scale, sensor
-        )
+        camera = dataclasses.replace(f.camera, sensor=sensor)
         scene_json = source / "scenes" / rec.scene / "scene.json"
         if scene_json.exists():
             dst = out / "scenes" / rec.scene / "scene.json"
@@ -93,7 +86,7 @@ def degrade_dataset(
                     depth_raw=depth_raw,
                     depth_gt=f.depth_gt,
                     camera=camera,
-                    extras={k: v for k, v in f.extras.items()},
+                    extras=dict(f.extras),
                 )
             ]
         )

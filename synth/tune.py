@@ -28,7 +28,14 @@ from scipy.optimize import differential_evolution
 
 from realdata.camera import CameraInfo
 from realdata.config import ConfigError
-from realdata.frames import FrameError, load_frame, read_manifest, report_broken_frame
+from realdata.frames import (
+    Frame,
+    FrameError,
+    FrameRecord,
+    load_frame,
+    read_manifest,
+    report_broken_frame,
+)
 from synth.artifact_stats import (
     FAMILIES,
     ArtifactStats,
@@ -145,44 +152,61 @@ def _sensor_from_camera(camera: CameraInfo) -> SensorView:
     return SensorView(camera.intrinsics, baseline, projector, (), ir_left)
 
 
-def load_target(root: str | Path, cfg: TuneConfig) -> list[TargetFrame]:
-    """The target frames (broken ones reported on stderr and skipped)."""
+def target_frame(
+    root: Path, rec: FrameRecord, f: Frame, cfg: TuneConfig, spec: SceneSpec | None
+) -> TargetFrame:
+    """A loaded frame (with whichever of its normals, instance and material passes exist) and
+    its scene's SceneSpec (None for a capture) as a :class:`TargetFrame`."""
     from synth.render import sensor_view, surface_maps
 
+    intr = f.camera.intrinsics
+    truth = f.depth_gt.astype(np.float32)
+    h, w = truth.shape
+    normals = f.extras.get("normals")
+    instance = f.extras.get("instance", np.zeros((h, w), np.uint16))
+    material = f.extras.get("material")
+    sensor = None
+    if spec is not None and "instance" in f.extras:
+        _, metallic, rough = surface_maps(spec, instance, truth)
+        views = [v.name for v in spec.views]
+        sensor = sensor_view(spec, views.index(rec.view)) if rec.view in views else None
+    else:
+        metallic = np.full((h, w), cfg.assume_metallic, np.float32)
+        rough = np.full((h, w), cfg.assume_roughness, np.float32)
+    if sensor is None:
+        sensor = _sensor_from_camera(f.camera)
+    n = normals if normals is not None else normals_from_depth(truth, intr)
+    passes = GeometryPasses(truth, n.astype(np.float32), instance, metallic, rough)
+    bins = frame_bins(truth, n, material, intr, cfg.stats)
+    return TargetFrame(rec.id, passes, sensor, f.depth_raw.astype(np.float32), bins)
+
+
+def iter_target(root: str | Path, cfg: TuneConfig, recs: list[FrameRecord] | None = None):
+    """(record, loaded frame, TargetFrame) of each frame of ``recs`` (default: the manifest),
+    each file read once and each scene.json parsed once; broken frames are reported on stderr
+    and skipped."""
     root = Path(root)
-    recs = [r for r in read_manifest(root) if not cfg.split or r.split == cfg.split]
-    if cfg.max_frames and len(recs) > cfg.max_frames:
-        pick = np.linspace(0, len(recs) - 1, cfg.max_frames).round().astype(int)
-        recs = [recs[i] for i in pick]
-    frames = []
-    for rec in recs:
+    scenes: dict[str, SceneSpec | None] = {}
+    for rec in read_manifest(root) if recs is None else recs:
         extras = [n for n in ("normals", "instance", "material") if n in rec.paths]
         try:
             f = load_frame(root, rec, extras)
         except FrameError as err:
             report_broken_frame(rec, err)
             continue
-        intr = f.camera.intrinsics
-        truth = f.depth_gt.astype(np.float32)
-        h, w = truth.shape
-        spec = _scene(root, rec.scene)
-        normals = f.extras.get("normals")
-        instance = f.extras.get("instance", np.zeros((h, w), np.uint16))
-        material = f.extras.get("material")
-        if spec is not None and "instance" in f.extras:
-            _, metallic, rough = surface_maps(spec, instance, truth)
-            views = [v.name for v in spec.views]
-            sensor = sensor_view(spec, views.index(rec.view)) if rec.view in views else None
-        else:
-            metallic = np.full((h, w), cfg.assume_metallic, np.float32)
-            rough = np.full((h, w), cfg.assume_roughness, np.float32)
-            sensor = None
-        if sensor is None:
-            sensor = _sensor_from_camera(f.camera)
-        n = normals if normals is not None else normals_from_depth(truth, intr)
-        passes = GeometryPasses(truth, n.astype(np.float32), instance, metallic, rough)
-        bins = frame_bins(truth, n, material, intr, cfg.stats)
-        frames.append(TargetFrame(rec.id, passes, sensor, f.depth_raw.astype(np.float32), bins))
+        if rec.scene not in scenes:
+            scenes[rec.scene] = _scene(root, rec.scene)
+        yield rec, f, target_frame(root, rec, f, cfg, scenes[rec.scene])
+
+
+def load_target(root: str | Path, cfg: TuneConfig) -> list[TargetFrame]:
+    """The target frames (broken ones reported on stderr and skipped)."""
+    root = Path(root)
+    recs = [r for r in read_manifest(root) if not cfg.split or r.split == cfg.split]
+    if cfg.max_frames and len(recs) > cfg.max_frames:
+        pick = np.linspace(0, len(recs) - 1, cfg.max_frames).round().astype(int)
+        recs = [recs[i] for i in pick]
+    frames = [t for _, _, t in iter_target(root, cfg, recs)]
     if not frames:
         raise FrameError(root / "frames.jsonl", "no usable target frames")
     return frames

@@ -157,14 +157,6 @@ def _coarse_gaussian(
     return g * np.float32(1.0 / np.sqrt(0.6))
 
 
-def _correlated_uniform(
-    shape: tuple[int, int], blob_px: float, rng: np.random.Generator
-) -> np.ndarray:
-    """(H, W) float32 field, about uniform on [0, 1] at each pixel, correlated over
-    ``blob_px``."""
-    return ndtr(_coarse_gaussian(shape, blob_px, rng)).astype(np.float32)
-
-
 def discontinuities(depth: np.ndarray, threshold_rel: float) -> np.ndarray:
     """(H, W) bool: pixels next to a relative depth jump > ``threshold_rel``, or to no surface."""
     d = depth.astype(np.float32)

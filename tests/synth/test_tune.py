@@ -140,32 +140,7 @@ def test_synth_tune_cli_writes_a_usable_config_and_a_report(target_dataset, tmp_
 def test_synth_degrade_remakes_depth_raw_on_the_same_geometry(target_dataset, tmp_path):
     root, truth = target_dataset
     out = tmp_path / "redo"
-    rc = synth_main(
-        [
-            "degrade",
-            "--source",
-            str(root),
-            "--out",
-            str(out),
-            "--seed",
-            "123",
-            "--set",
-            "artifacts.parametric.edge_band_px=3.0",
-            "artifacts.parametric.disparity_noise_px=0.2",
-            "artifacts.parametric.smooth_metal_dropout=0.6",
-        ]
-    )
-    assert rc == 0
-    assert [r.id for r in read_manifest(out)] == [r.id for r in read_manifest(root)]
-    # The same parameters and generators as the target: the same statistics, up to the
-    # quantisation of the stored truth and normals; other parameters are far off.
-    a = target_summary(load_target(root, TuneConfig()), StatsConfig())
-    b = target_summary(load_target(out, TuneConfig()), StatsConfig())
-    assert distance(b, a, StatsConfig())["total"] < 0.01
-    frames = load_target(root, TuneConfig())
-    default = simulated_summary(frames, ParametricConfig(), StatsConfig(), 123)
-    assert distance(default, a, StatsConfig())["total"] > 0.1
-    # A rerun with the same settings skips what is there; other settings are refused.
+    # The target's own parameters and seed.
     same = [
         "degrade",
         "--source",
@@ -179,6 +154,18 @@ def test_synth_degrade_remakes_depth_raw_on_the_same_geometry(target_dataset, tm
         "artifacts.parametric.disparity_noise_px=0.2",
         "artifacts.parametric.smooth_metal_dropout=0.6",
     ]
+    rc = synth_main(same)
+    assert rc == 0
+    assert [r.id for r in read_manifest(out)] == [r.id for r in read_manifest(root)]
+    # The same parameters and generators as the target: the same statistics, up to the
+    # quantisation of the stored truth and normals; other parameters are far off.
+    a = target_summary(load_target(root, TuneConfig()), StatsConfig())
+    b = target_summary(load_target(out, TuneConfig()), StatsConfig())
+    assert distance(b, a, StatsConfig())["total"] < 0.01
+    frames = load_target(root, TuneConfig())
+    default = simulated_summary(frames, ParametricConfig(), StatsConfig(), 123)
+    assert distance(default, a, StatsConfig())["total"] > 0.1
+    # A rerun with the same settings skips what is there; other settings are refused.
     assert synth_main(same) == 0
     assert len(read_manifest(out)) == 6
     assert synth_main(["degrade", "--source", str(root), "--out", str(out)]) == 2
