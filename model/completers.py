@@ -672,7 +672,9 @@ def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
     """The network's input fill: (H, W, 3) uint8, (H, W) float m -> (H, W) float32 m.
 
     ``name`` is one of :data:`FILLS`, each completer with its default parameters; ``"none"``
-    returns a copy of ``depth_raw`` (invalid pixels as 0).
+    returns a copy of ``depth_raw`` (invalid pixels as 0). Only the holes are filled: measured
+    pixels keep their measured depth even where the completer changes them (IP-Basic's
+    dilations and blurs do), so the network corrects the measurement, not a blurred copy.
     """
     if name not in FILLS:
         raise ValueError(f"unknown fill {name!r}; known: {', '.join(FILLS)}")
@@ -680,4 +682,7 @@ def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
     _as_rgb(rgb, depth.shape)
     if name == "none":
         return depth
-    return get_completer(name).complete(rgb, depth, None)  # type: ignore[arg-type]
+    out = get_completer(name).complete(rgb, depth, None)  # type: ignore[arg-type]
+    measured = depth > 0
+    out[measured] = depth[measured]
+    return out

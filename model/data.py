@@ -7,8 +7,16 @@ transforms. A sample is a dict of float32 tensors:
 - ``depth_raw`` (1, H, W) metres, 0 = invalid
 - ``mask`` (1, H, W) 1 where ``depth_raw`` is valid
 - ``fill`` (1, H, W) metres, ``depth_raw`` with holes filled by the configured classical
-  completer (``ModelConfig.fill``: nearest by default; ``none`` leaves the holes 0)
+  completer (``ModelConfig.fill``: nearest by default; ``none`` leaves the holes 0); computed
+  once per frame and cached when the input is fixed, per sample when it is re-degraded
 - ``depth_gt`` (1, H, W) metres, 0 = no ground truth
+- ``parts`` (1, H, W) 1 on a part (instance id > 0 in the frame's instance pass), 0 elsewhere
+  and in frames without an instance pass
+
+A ``kind: frames`` source with ``redegrade: true`` gives every training sample a fresh
+``depth_raw`` drawn by the parametric artifact model from the frame's true geometry
+(:mod:`synth.online`), seeded by the sample's seed, that is by (seed, step, sample): online
+re-degradation, exact on resume. Physically simulated frames keep their rendered measurement.
 
 Mixed-domain training (:class:`MixedDataset`, :class:`MixedBatchSampler`, configured by
 :class:`DataConfig`) adds ``domain_id``, a 0-d int64 tensor indexing the dataset's
@@ -49,10 +57,15 @@ from realdata.frames import (
 from realdata.nyuv2 import DOMAIN as NYU_DOMAIN
 from realdata.nyuv2 import NYUv2Config, NYUv2Sample, iter_nyuv2_samples, scene_split
 
+FRAME_EXTRAS = ("instance",)
+"""The optional passes a training sample uses (``parts`` from ``instance``)."""
+
 
 def frame_to_sample(frame: Frame, fill: str = "nearest") -> dict[str, torch.Tensor]:
     """A loaded frame -> the tensors the network and loss use (see module docstring)."""
-    return arrays_to_sample(frame.rgb, frame.depth_raw, frame.depth_gt, fill)
+    return arrays_to_sample(
+        frame.rgb, frame.depth_raw, frame.depth_gt, fill, frame.extras.get("instance")
+    )
 
 
 def arrays_to_sample(
@@ -60,21 +73,37 @@ def arrays_to_sample(
     depth_raw: np.ndarray,
     depth_gt: np.ndarray | None = None,
     fill: str = "nearest",
+    instance: np.ndarray | None = None,
 ) -> dict[str, torch.Tensor]:
     """(H, W, 3) uint8, (H, W) metres, optional (H, W) metres -> a sample dict.
 
-    ``fill`` names the classical completer that makes the network's input depth.
+    ``fill`` names the classical completer that makes the network's input depth (``None``:
+    no ``fill`` key, for a caller that fills later); ``instance`` the (H, W) integer instance
+    ids that make ``parts`` (None: no parts known, all 0).
     """
     raw = np.asarray(depth_raw, np.float32)
     sample = {
         "rgb": torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))).float() / 255.0,
         "depth_raw": torch.from_numpy(raw)[None],
         "mask": torch.from_numpy((raw > 0).astype(np.float32))[None],
-        "fill": torch.from_numpy(np.asarray(fill_depth(fill, rgb, raw), np.float32))[None],
     }
+    if fill is not None:
+        sample["fill"] = torch.from_numpy(np.asarray(fill_depth(fill, rgb, raw), np.float32))[None]
     if depth_gt is not None:
         sample["depth_gt"] = torch.from_numpy(np.asarray(depth_gt, np.float32))[None]
+        parts = np.zeros(raw.shape, np.float32) if instance is None else instance > 0
+        sample["parts"] = torch.from_numpy(np.asarray(parts, np.float32))[None]
     return sample
+
+
+def refill(sample: dict[str, torch.Tensor], fill: str) -> dict[str, torch.Tensor]:
+    """``sample`` with ``fill`` (and ``mask``) made anew from its ``depth_raw`` and ``rgb``."""
+    rgb = (sample["rgb"].permute(1, 2, 0).numpy() * 255.0).round().astype(np.uint8)
+    raw = sample["depth_raw"][0].numpy()
+    out = dict(sample)
+    out["mask"] = (sample["depth_raw"] > 0).float()
+    out["fill"] = torch.from_numpy(np.asarray(fill_depth(fill, rgb, raw), np.float32))[None]
+    return out
 
 
 class FrameDataset(torch.utils.data.Dataset):
@@ -203,6 +232,17 @@ class SourceConfig:
     nyuv2: NYUv2Config = field(default_factory=NYUv2Config)
     """How a ``kind: nyuv2`` source is imported (scaling to ~1 m, sparsifier, its own split);
     must stay at its default for ``kind: frames``."""
+    redegrade: bool = False
+    """Online re-degradation (``kind: frames``): every training sample of a rendered frame gets
+    a fresh ``depth_raw`` from the parametric artifact model, drawn from the frame's
+    ``depth_gt``, normals and instance passes and its ``scene.json`` with the sample's seed
+    (from (seed, step, sample): resume stays exact), and its fill is made anew. Frames that
+    cannot be re-degraded (physically simulated by the active-stereo path, real captures,
+    missing passes) keep their stored measurement; their count is in ``static_frames``.
+    Validation frames are always used as stored."""
+    redegrade_config: str = ""
+    """A YAML file of ``synth.artifacts.parametric.ParametricConfig`` (e.g. from ``synth
+    tune``) for ``redegrade``; "" = the parameters the dataset was made with (dataset.json)."""
 
     def __post_init__(self) -> None:
         if not self.path:
@@ -220,6 +260,12 @@ class SourceConfig:
             )
         if self.kind != "nyuv2" and self.nyuv2 != NYUv2Config():
             raise ValueError(f"{self.path}: nyuv2 options are set but kind is {self.kind!r}")
+        if self.kind != "frames" and (self.redegrade or self.redegrade_config):
+            raise ValueError(
+                f"{self.path}: redegrade needs rendered frames (kind 'frames'), not {self.kind!r}"
+            )
+        if self.redegrade_config and not self.redegrade:
+            raise ValueError(f"{self.path}: redegrade_config is set but redegrade is false")
         if not (self.weight >= 0 and self.val_weight >= 0):
             raise ValueError(
                 f"{self.path}: weight and val_weight must be >= 0, got {self.weight}, "
@@ -375,7 +421,8 @@ def augment_sample(
     sample: dict[str, torch.Tensor], cfg: AugmentConfig, rng: np.random.Generator
 ) -> dict[str, torch.Tensor]:
     """A randomly transformed copy of a sample (see :class:`AugmentConfig`); the input is not
-    modified, ``domain_id`` and other extra keys are dropped. The scale, flip and jitter factors
+    modified, ``domain_id`` and other extra keys are dropped; ``parts`` is moved like the depth
+    maps but not divided by the scale. The scale, flip and jitter factors
     are drawn first whatever ``cfg`` enables, then the crop offset, so the result depends only
     on the sample, ``cfg`` and the generator's state.
 
@@ -387,6 +434,7 @@ def augment_sample(
     jitter = rng.uniform(1.0 - cfg.color_jitter, 1.0 + cfg.color_jitter, size=3)
     rgb = sample["rgb"].numpy().transpose(1, 2, 0)  # (H, W, 3) view, never written to
     depths = {k: sample[k].numpy()[0] for k in ("depth_raw", "fill", "depth_gt") if k in sample}
+    labels = {k: sample[k].numpy()[0] for k in ("parts",) if k in sample}
     h, w = rgb.shape[:2]
     if s != 1.0:
         size = (max(1, round(w * s)), max(1, round(h * s)))
@@ -395,6 +443,9 @@ def augment_sample(
         depths = {
             k: cv2.resize(d, size, interpolation=cv2.INTER_NEAREST_EXACT) / inv
             for k, d in depths.items()
+        }
+        labels = {
+            k: cv2.resize(d, size, interpolation=cv2.INTER_NEAREST_EXACT) for k, d in labels.items()
         }
         h, w = size[1], size[0]
     ch, cw = cfg.crop_hw
@@ -405,9 +456,12 @@ def augment_sample(
         x = int(rng.integers(min(0, w - cw), max(0, w - cw) + 1))
         rgb = _window(rgb, y, x, ch, cw)
         depths = {k: _window(d, y, x, ch, cw) for k, d in depths.items()}
+        labels = {k: _window(d, y, x, ch, cw) for k, d in labels.items()}
     if cfg.hflip and flip:
         rgb = rgb[:, ::-1]
         depths = {k: d[:, ::-1] for k, d in depths.items()}
+        labels = {k: d[:, ::-1] for k, d in labels.items()}
+    depths.update(labels)
     if cfg.color_jitter > 0:
         rgb = _jitter(np.asarray(rgb, np.float32), *jitter)
     # np.array copies, so nothing returned shares memory with the (cached) input.
@@ -501,6 +555,11 @@ class MixedDataset(torch.utils.data.Dataset):
         self.skipped: list[tuple[str, str]] = []
         self._entries: list[_Entry] = []
         self._cache: dict[int, dict[str, torch.Tensor]] = {}
+        # Online re-degradation: per source its parametric config, per frame its geometry
+        # (None: kept as stored), computed on first use.
+        self._degrade_cfg: dict[int, object] = {}
+        self._geometry: dict[int, object] = {}
+        self._specs: dict[tuple[int, str], object] = {}
         for si, src in enumerate(self.sources):
             if src.kind == "frames":
                 self._add_frames(si, src)
@@ -530,8 +589,16 @@ class MixedDataset(torch.utils.data.Dataset):
         new = split_scenes(keys, src.split_by, src.split_seed, src.val_fraction)
         return [sp if sp == "test" else new[sc] for sc, sp in items]
 
+    def _extras(self, rec: FrameRecord, src: SourceConfig) -> tuple[str, ...]:
+        wanted = FRAME_EXTRAS + (("normals",) if src.redegrade else ())
+        return tuple(k for k in wanted if k in rec.paths)
+
     def _add_frames(self, si: int, src: SourceConfig) -> None:
         root = Path(src.path)
+        if src.redegrade:
+            from synth.online import parametric_config
+
+            self._degrade_cfg[si] = parametric_config(root, src.redegrade_config)
         records = read_manifest(root)
         splits = self._splits(src, [(r.scene, r.split) for r in records], root)
         chosen = sorted(
@@ -542,12 +609,14 @@ class MixedDataset(torch.utils.data.Dataset):
             entry = _Entry(si, rec.id, rec.scene, src.domain or rec.domain, root, record=rec)
             if self.cache:
                 try:
-                    frame = load_frame(root, rec)
+                    frame = load_frame(root, rec, self._extras(rec, src))
                 except FrameError as err:
                     report_broken_frame(rec, err)
                     self.skipped.append((rec.id, str(err)))
                     continue
                 self._cache[len(self._entries)] = frame_to_sample(frame, self.fill)
+                if src.redegrade:
+                    self._geometry[len(self._entries)] = self._frame_geometry(si, frame)
             self._entries.append(entry)
 
     def _add_nyuv2(self, si: int, src: SourceConfig) -> None:
@@ -583,17 +652,66 @@ class MixedDataset(torch.utils.data.Dataset):
             )
         else:
             assert e.record is not None
-            sample = frame_to_sample(load_frame(e.root, e.record), self.fill)
+            src = self.sources[e.source]
+            frame = load_frame(e.root, e.record, self._extras(e.record, src))
+            sample = frame_to_sample(frame, self.fill)
+            if src.redegrade and i not in self._geometry:
+                self._geometry[i] = self._frame_geometry(e.source, frame)
         if self.cache:
             self._cache[i] = sample
         return sample
+
+    def _frame_geometry(self, si: int, frame: Frame):
+        from synth.online import frame_geometry, read_scene_spec
+
+        key = (si, frame.record.scene)
+        if key not in self._specs:
+            self._specs[key] = read_scene_spec(self.sources[si].path, frame.record.scene)
+        return frame_geometry(frame, self._specs[key])
+
+    def redegradable(self, i: int) -> bool:
+        """Whether training samples of frame ``i`` get a fresh ``depth_raw`` (see
+        :attr:`SourceConfig.redegrade`); loads the frame if it is not loaded yet."""
+        if not self.sources[self._entries[i].source].redegrade:
+            return False
+        if i not in self._geometry:
+            self.base_sample(i)
+            if i not in self._geometry:  # cached by an earlier base_sample without geometry
+                e = self._entries[i]
+                assert e.record is not None
+                frame = load_frame(e.root, e.record, self._extras(e.record, self.sources[e.source]))
+                self._geometry[i] = self._frame_geometry(e.source, frame)
+        return self._geometry[i] is not None
+
+    @property
+    def static_frames(self) -> int:
+        """Frames of ``redegrade`` sources that keep their stored measurement (loaded ones)."""
+        return sum(1 for g in self._geometry.values() if g is None)
+
+    def _redegraded(self, i: int, sample: dict, seed: int) -> dict[str, torch.Tensor]:
+        """``sample`` with a fresh ``depth_raw`` and ``mask`` (no ``fill``) drawn from frame
+        ``i``'s geometry by the generator ``SeedSequence([seed, 1])``."""
+        from synth.online import redegrade
+
+        e = self._entries[i]
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+        raw = redegrade(self._geometry[i], self._degrade_cfg[e.source], rng)
+        out = {k: v for k, v in sample.items() if k != "fill"}
+        out["depth_raw"] = torch.from_numpy(raw)[None]
+        out["mask"] = (out["depth_raw"] > 0).float()
+        return out
 
     def __getitem__(self, key: int | tuple[int, int]) -> dict[str, torch.Tensor]:
         if isinstance(key, tuple):
             i, seed = int(key[0]), int(key[1])
             sample = self.base_sample(i)
+            fresh = self.redegradable(i)
+            if fresh:
+                sample = self._redegraded(i, sample, seed)
             if self.augment is not None:
                 sample = augment_sample(sample, self.augment, np.random.default_rng(seed))
+            if fresh:
+                sample = refill(sample, self.fill)
         else:
             i = int(key)
             sample = self.base_sample(i)

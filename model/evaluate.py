@@ -83,7 +83,7 @@ def _iter_eval_frames(data: Path, split: str, on_error):
     for rec in read_manifest(data):
         if rec.split != split:
             continue
-        extras = ("material",) if "material" in rec.paths else ()
+        extras = tuple(k for k in ("material", "instance") if k in rec.paths)
         try:
             yield load_frame(data, rec, extras)
         except FrameError as err:
@@ -144,6 +144,7 @@ def evaluate(
                 domain=frame.record.domain,
                 material=material,
                 material_names=names,
+                instance=frame.extras.get("instance"),
             )
             by_depth[c.name].add(preds[c.name], frame.depth_raw, frame.depth_gt)
         if n < figures:
@@ -159,6 +160,7 @@ def evaluate(
         "frames": n,
         "data": str(data),
         "checkpoint": str(checkpoint),
+        "fill": completers[-1].fill,
         "definitions": METRIC_DEFINITIONS,
         "methods": {name: m.result() for name, m in metrics.items()},
         "seconds_per_frame": {name: s / n for name, s in seconds.items()},
@@ -210,32 +212,32 @@ class ErrorByDepth:
         return out
 
 
-def _holes_verdict(methods: dict) -> list[str]:
-    """Sentences comparing the network with the nearest fill and the best classical
-    completer on holes (pooled MAE)."""
+def verdict_lines(methods: dict, fill: str | None = None) -> list[str]:
+    """Sentences comparing the network with the best classical completer (and with the fill it
+    corrects, ``fill``) on ``parts_holes`` and ``holes`` (pooled MAE of group ``all``)."""
 
-    def holes_mae(name: str) -> float:
-        return methods[name]["all"]["holes"]["pooled"]["MAE"]
+    def mae(name: str, region: str) -> float:
+        return methods[name]["all"][region]["pooled"]["MAE"]
 
-    net = holes_mae("network")
-    classical = {k: holes_mae(k) for k in methods if k not in ("network", "input")}
-    classical = {k: v for k, v in classical.items() if np.isfinite(v) and v > 0}
-    if not np.isfinite(net) or not classical:
-        return []
     lines = []
-    for label, name in (("the nearest fill", "nearest"), ("the best classical completer", None)):
-        if name is None:
-            name = min(classical, key=classical.get)
-            label = f"{label} (`{name}`)"
-        if name not in classical:
+    for region in ("parts_holes", "holes"):
+        net = mae("network", region)
+        classical = {k: mae(k, region) for k in methods if k not in ("network", "input")}
+        classical = {k: v for k, v in classical.items() if np.isfinite(v) and v > 0}
+        if not np.isfinite(net) or not classical:
             continue
-        ref = classical[name]
-        verdict = "beats" if net < ref else "does not beat"
-        lines.append(
-            f"On holes the network {verdict} {label}: MAE {net * 1000:.2f} mm against "
-            f"{ref * 1000:.2f} mm ({(ref - net) / ref * 100:+.1f}% of its error removed)."
-        )
-    return [" ".join(lines), ""]
+        best = min(classical, key=classical.get)
+        refs = [(f"the best classical completer (`{best}`)", best)]
+        if fill and fill in classical and fill != best:
+            refs.append((f"its own fill (`{fill}`)", fill))
+        for label, name in refs:
+            ref = classical[name]
+            verdict = "beats" if net < ref else "does not beat"
+            lines.append(
+                f"On `{region}` the network {verdict} {label}: MAE {net * 1000:.2f} mm against "
+                f"{ref * 1000:.2f} mm (ratio {net / ref:.2f})."
+            )
+    return [" ".join(lines), ""] if lines else []
 
 
 def render_report(result: dict) -> str:
@@ -249,7 +251,7 @@ def render_report(result: dict) -> str:
         "",
         markdown_table(methods, "all", "pooled"),
     ]
-    lines += _holes_verdict(methods)
+    lines += verdict_lines(methods, result.get("fill"))
     lines += [markdown_table(methods, "all", "frame_mean")]
     groups = [g for g in methods["network"] if g != "all"]
     if groups:

@@ -8,6 +8,13 @@ The objective of the paper ("Training", "Objective Function")::
 Ground truth depth is valid where ``gt > 0``; every term ignores, and passes exactly zero
 gradient to, predictions where it has no valid ground truth. Depth tensors are (B, 1, H, W)
 in metres, RGB tensors (B, 3, H, W) in [0, 1].
+
+Where the learning signal goes: holes (valid ground truth where the measured input is
+missing) are 3-7 % of the pixels, and on the valid pixels the input is already within the
+sensor's noise, so a plain mean spends most of its gradient where nothing can be learned.
+By default (``hole_share`` 0.5) the prediction term is the mean over the holes plus the mean
+over the valid-input pixels, weighted 0.5 each, whatever their pixel counts; ``part_weight``
+weighs pixels on parts (``batch["parts"]``) within each mean.
 """
 
 from __future__ import annotations
@@ -38,7 +45,8 @@ class LossConfig:
     Applies to the prediction, gradient and early-feedback terms (see :func:`criterion`)."""
 
     huber_delta_m: float = 0.01
-    """Huber threshold in metres: quadratic below, linear above."""
+    """Huber threshold in metres: quadratic below, linear above (e.g. 0.002: errors below the
+    sensor's millimetre noise are squared, so noise pulls little, larger ones count as L1)."""
 
     berhu_c: float = 0.2
     """berHu threshold as a fraction of the batch's largest absolute error over valid ground
@@ -59,8 +67,9 @@ class LossConfig:
     the ground truth's forward differences, over neighbour pairs both with ground truth."""
 
     w_smooth: float = 0.0
-    """Weight of the smoothness term: mean of the prediction's d_xx^2 + d_yy^2 (m^2) over
-    pixels whose whole 5-point stencil has ground truth."""
+    """Weight of the smoothness term: mean of the prediction's |d_xx| + |d_yy| (metres, like the
+    prediction term, so the ratio of the two does not depend on the depth unit) over pixels
+    whose whole 5-point stencil has ground truth."""
 
     w_early: float = 0.0
     """Weight of the early-feedback term: criterion of coarse decoder outputs against the
@@ -70,9 +79,20 @@ class LossConfig:
     """Weight of the auxiliary RGB reconstruction term: L1 of predicted against input RGB at
     pixels with depth ground truth."""
 
+    hole_share: float | None = 0.5
+    """Share in [0, 1] of the prediction term carried by the holes (``batch["mask"] == 0``
+    with ground truth); the valid-input pixels carry the rest: ``s * mean_holes + (1 - s) *
+    mean_valid``, each mean over its own pixels of the batch, so the share holds whatever the
+    fraction of holes. A batch without holes (or without valid-input pixels) uses the other
+    mean alone. None = the paper's plain masked mean, weighted by ``hole_weight``."""
+
     hole_weight: float = 1.0
-    """Weight of pixels whose measured depth is missing (``batch["mask"] == 0``), relative to
-    measured pixels, in the prediction term (1 = the paper's plain masked mean)."""
+    """With ``hole_share: null`` only: weight of pixels whose measured depth is missing,
+    relative to measured pixels, in the plain masked mean (1 = the paper's)."""
+
+    part_weight: float = 1.0
+    """Weight of pixels on a part (``batch["parts"] == 1``: instance id > 0) relative to other
+    pixels, within each mean of the prediction term (1 = all alike)."""
 
     def __post_init__(self) -> None:
         if self.criterion not in CRITERIA:
@@ -81,13 +101,23 @@ class LossConfig:
             )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "criterion":
+            if f.name == "criterion" or (f.name == "hole_share" and value is None):
                 continue
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"LossConfig.{f.name} must be finite and >= 0, got {value}")
         for name in ("huber_delta_m", "berhu_c", "rhuber_k", "rhuber_min_delta_m"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"LossConfig.{name} must be > 0, got {getattr(self, name)}")
+        if self.hole_share is not None:
+            if self.hole_share > 1:
+                raise ValueError(
+                    f"LossConfig.hole_share is a share in [0, 1], got {self.hole_share}"
+                )
+            if self.hole_weight != 1.0:
+                raise ValueError(
+                    "LossConfig: hole_weight applies to the plain masked mean only; with "
+                    f"hole_share {self.hole_share} set hole_weight to 1 (or hole_share to null)"
+                )
         if self.berhu_c > 1:
             raise ValueError(f"LossConfig.berhu_c is a fraction in (0, 1], got {self.berhu_c}")
         if not any(w > 0 for w in self.weights().values()):
@@ -203,25 +233,55 @@ def _check(name: str, t: torch.Tensor, channels: int, hw: tuple[int, ...] | None
 
 
 def prediction_loss(
-    cfg: LossConfig, depth: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor | None = None
+    cfg: LossConfig,
+    depth: torch.Tensor,
+    gt: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    parts: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Mean criterion of ``depth - gt`` over pixels with ``gt > 0``.
+    """The criterion of ``depth - gt`` over pixels with ``gt > 0``, as :class:`LossConfig`
+    says: with ``hole_share`` s, ``s * mean_holes + (1 - s) * mean_valid``; else the plain mean,
+    holes weighted ``hole_weight``.
 
     ``depth``, ``gt`` (B, 1, H, W) metres; ``mask`` (B, 1, H, W), 1 where the measured input
-    depth was valid, needed when ``cfg.hole_weight != 1``: pixels with ``mask == 0`` weigh
-    ``hole_weight`` in the mean, the others 1. E.g. L1, pred [1, 1], gt [2, 4], mask [1, 0]:
-    (1 * 1 + 3 * 3) / (1 + 3) = 2.5 with ``hole_weight`` 3.
+    depth was valid (needed unless ``hole_share`` is None and ``hole_weight`` is 1); ``parts``
+    (B, 1, H, W), 1 on parts (needed when ``part_weight != 1``). E.g. L1, pred [1, 1], gt
+    [2, 4], mask [1, 0]: hole_share 0.5 gives 0.5 * 3 + 0.5 * 1 = 2; hole_share None with
+    hole_weight 3 gives (1 * 1 + 3 * 3) / (1 + 3) = 2.5.
     """
     _check("depth", depth, 1, tuple(gt.shape[2:]))
     _check("depth_gt", gt, 1)
     valid = gt > 0
-    weight = None
-    if cfg.hole_weight != 1.0:
-        if mask is None:
-            raise ValueError("prediction_loss: hole_weight != 1 needs the measured-depth mask")
+    if mask is not None:
         _check("mask", mask, 1, tuple(gt.shape[2:]))
-        weight = 1.0 + (cfg.hole_weight - 1.0) * (1.0 - mask.to(depth.dtype))
-    return masked_mean(criterion(cfg, depth - gt, valid), valid, weight)
+    weight = None
+    if cfg.part_weight != 1.0:
+        if parts is None:
+            raise ValueError("prediction_loss: part_weight != 1 needs the parts mask")
+        _check("parts", parts, 1, tuple(gt.shape[2:]))
+        weight = 1.0 + (cfg.part_weight - 1.0) * parts.to(depth.dtype)
+    per_pixel = criterion(cfg, depth - gt, valid)
+    if cfg.hole_share is None:
+        if cfg.hole_weight != 1.0:
+            if mask is None:
+                raise ValueError("prediction_loss: hole_weight != 1 needs the measured-depth mask")
+            hw = 1.0 + (cfg.hole_weight - 1.0) * (1.0 - mask.to(depth.dtype))
+            weight = hw if weight is None else weight * hw
+        return masked_mean(per_pixel, valid, weight)
+    if mask is None:
+        raise ValueError("prediction_loss: hole_share needs the measured-depth mask")
+    hole = valid & (mask <= 0)
+    measured = valid & (mask > 0)
+    # The share, or 1 / 0 when the batch has only holes / only measured pixels (no host sync).
+    has_hole, has_measured = hole.any(), measured.any()
+    s = torch.where(
+        has_hole & has_measured,
+        torch.tensor(cfg.hole_share, dtype=depth.dtype, device=depth.device),
+        has_hole.to(depth.dtype),
+    )
+    return s * masked_mean(per_pixel, hole, weight) + (1 - s) * masked_mean(
+        per_pixel, measured, weight
+    )
 
 
 def _diffs(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -249,12 +309,13 @@ def gradient_loss(cfg: LossConfig, depth: torch.Tensor, gt: torch.Tensor) -> tor
 
 
 def smoothness_loss(depth: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
-    """Mean of the prediction's Lap d = d_xx^2 + d_yy^2 (m^2, second differences per pixel^2)
-    over interior pixels whose 5-point stencil (the pixel and its 4 neighbours) all have
-    ``gt > 0``.
+    """Mean of the prediction's |d_xx| + |d_yy| (metres: second differences per pixel^2) over
+    interior pixels whose 5-point stencil (the pixel and its 4 neighbours) all have ``gt > 0``.
 
-    ``depth``, ``gt`` (B, 1, H, W) metres. Lap d is already a non-negative magnitude, so the
-    paper's l_s is its plain mean (L1) whatever ``cfg.criterion``.
+    ``depth``, ``gt`` (B, 1, H, W) metres. In metres like the L1 prediction term, so the ratio
+    of the two terms (and the meaning of ``w_smooth``) does not change with the depth unit, as
+    the squared form (m^2) did: 0.01 on m^2 was ~0.1 % of the loss. The paper's l_s is this
+    plain mean (L1) whatever ``cfg.criterion``.
     """
     _check("depth", depth, 1, tuple(gt.shape[2:]))
     _check("depth_gt", gt, 1)
@@ -269,7 +330,7 @@ def smoothness_loss(depth: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
         & v[..., :-2, 1:-1]
         & v[..., 2:, 1:-1]
     )
-    return masked_mean(dxx * dxx + dyy * dyy, valid)
+    return masked_mean(dxx.abs() + dyy.abs(), valid)
 
 
 def early_stride(hw: tuple[int, int], coarse_hw: tuple[int, int]) -> int:
@@ -348,18 +409,21 @@ def completion_loss(
     """The configured loss: the weighted total and the unweighted terms by name.
 
     ``batch``: ``"depth_gt"`` (B, 1, H, W) metres, 0 where there is no ground truth;
-    ``"mask"`` (B, 1, H, W), 1 where the measured input depth was valid (needed when
-    ``cfg.hole_weight != 1``); ``"rgb"`` (B, 3, H, W) in [0, 1] (needed when ``cfg.w_rgb > 0``).
-    ``depth`` (B, 1, H, W) metres: the prediction. ``early``: coarse depth predictions (see
-    :func:`early_feedback_loss`), needed when ``cfg.w_early > 0``. ``rgb`` (B, 3, H, W): the
-    predicted RGB, needed when ``cfg.w_rgb > 0``. Outputs of terms of weight 0 are not used.
+    ``"mask"`` (B, 1, H, W), 1 where the measured input depth was valid (needed with
+    ``cfg.hole_share`` or ``cfg.hole_weight != 1``); ``"parts"`` (B, 1, H, W), 1 on parts
+    (needed when ``cfg.part_weight != 1``); ``"rgb"`` (B, 3, H, W) in [0, 1] (needed when
+    ``cfg.w_rgb > 0``). ``depth`` (B, 1, H, W) metres: the prediction. ``early``: coarse
+    depth predictions (see :func:`early_feedback_loss`), needed when ``cfg.w_early > 0``.
+    ``rgb`` (B, 3, H, W): the predicted RGB, needed when ``cfg.w_rgb > 0``. Outputs of terms
+    of weight 0 are not used.
 
     The terms (keys ``pred``, ``grad``, ``smooth``, ``early``, ``rgb``; only those with weight
     > 0) are scalar tensors still attached to the graph. Zero, with a gradient path, when no
     pixel of the batch has ground truth.
 
     >>> gt = torch.tensor([[[[2.0, 4.0]]]])
-    >>> total, terms = completion_loss(LossConfig(), {"depth_gt": gt}, torch.ones(1, 1, 1, 2))
+    >>> batch = {"depth_gt": gt, "mask": torch.ones_like(gt)}
+    >>> total, terms = completion_loss(LossConfig(), batch, torch.ones(1, 1, 1, 2))
     >>> float(total), list(terms)
     (2.0, ['pred'])
     """
@@ -379,12 +443,14 @@ def completion_loss(
             )
         if "rgb" not in batch:
             raise ValueError("completion_loss: w_rgb > 0 but batch has no 'rgb'")
-    if cfg.hole_weight != 1.0 and "mask" not in batch:
-        raise ValueError("completion_loss: hole_weight != 1 but batch has no 'mask'")
+    if (cfg.hole_share is not None or cfg.hole_weight != 1.0) and "mask" not in batch:
+        raise ValueError("completion_loss: hole_share or hole_weight needs batch['mask']")
+    if cfg.part_weight != 1.0 and "parts" not in batch:
+        raise ValueError("completion_loss: part_weight != 1 needs batch['parts']")
 
     terms: dict[str, torch.Tensor] = {}
     if cfg.w_pred > 0:
-        terms["pred"] = prediction_loss(cfg, depth, gt, batch.get("mask"))
+        terms["pred"] = prediction_loss(cfg, depth, gt, batch.get("mask"), batch.get("parts"))
     if cfg.w_grad > 0:
         terms["grad"] = gradient_loss(cfg, depth, gt)
     if cfg.w_smooth > 0:

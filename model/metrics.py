@@ -14,9 +14,13 @@ prediction ``p_i`` (both metres):
 A prediction of 0 counts with its full error, so the raw input is scored on holes by how much
 depth it is missing. Non-finite predictions on valid ground truth are an error, not a NaN.
 
-Regions (:data:`REGIONS`): ``all`` (every valid ground-truth pixel), ``holes`` (valid ground
-truth where the measured input is invalid, ``depth_raw <= 0``) and ``valid_input`` (valid
-ground truth where ``depth_raw > 0``); ``holes`` and ``valid_input`` partition ``all``.
+Regions (:data:`REGIONS`, in report order): ``parts`` (valid ground truth on a part: instance id
+> 0 in the frame's instance pass), ``parts_holes`` (those of them where the measured input is
+missing), ``all`` (every valid ground-truth pixel), ``holes`` (valid ground truth where the
+measured input is invalid, ``depth_raw <= 0``) and ``valid_input`` (valid ground truth where
+``depth_raw > 0``); ``holes`` and ``valid_input`` partition ``all``. The parts regions come first
+because the parts are what the network is for; frames without an instance pass (real captures,
+NYUv2) have no pixels there.
 
 Averages (:data:`AVERAGES`), both reported by :class:`MetricsAccumulator`:
 
@@ -43,7 +47,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-REGIONS = ("all", "holes", "valid_input")
+REGIONS = ("parts", "parts_holes", "all", "holes", "valid_input")
+PART_REGIONS = ("parts", "parts_holes")
+"""The regions that need an instance pass (instance id > 0 = a part)."""
 DELTA_THRESHOLDS = (1.05, 1.10, 1.25)
 DELTA_KEYS = tuple(f"delta<{t:.2f}" for t in DELTA_THRESHOLDS)
 METRIC_KEYS = ("RMSE", "MAE", "Rel", *DELTA_KEYS)
@@ -70,6 +76,8 @@ METRIC_DEFINITIONS = {
     ),
 }
 REGION_DEFINITIONS = {
+    "parts": "valid ground truth on a part (instance id > 0 in the instance pass)",
+    "parts_holes": "valid ground truth on a part where the measured input is missing",
     "all": "every pixel with valid ground truth (gt > 0)",
     "holes": "valid ground truth where the measured input is missing (depth_raw <= 0)",
     "valid_input": "valid ground truth where the measured input has depth (depth_raw > 0)",
@@ -102,11 +110,32 @@ def _check_frame(pred: np.ndarray, depth_raw: np.ndarray, depth_gt: np.ndarray) 
         raise ValueError(f"pred: {bad} non-finite value(s) on valid ground-truth pixels")
 
 
-def region_masks(depth_raw: np.ndarray, depth_gt: np.ndarray) -> dict[str, np.ndarray]:
-    """(H, W) bool masks of the :data:`REGIONS` of one frame."""
+def _check_instance(instance: np.ndarray | None, shape: tuple[int, ...]) -> None:
+    if instance is None:
+        return
+    if not isinstance(instance, np.ndarray) or instance.shape != shape:
+        got = getattr(instance, "shape", type(instance).__name__)
+        raise ValueError(f"instance: expected (H, W) ids of shape {shape}, got {got}")
+    if not (np.issubdtype(instance.dtype, np.integer) or instance.dtype == bool):
+        raise ValueError(f"instance: expected integer ids, got dtype {instance.dtype}")
+
+
+def region_masks(
+    depth_raw: np.ndarray, depth_gt: np.ndarray, instance: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """(H, W) bool masks of the :data:`REGIONS` of one frame; ``instance`` (H, W) integer ids
+    (> 0 = a part) or None (the parts regions are then empty)."""
+    _check_instance(instance, depth_gt.shape)
     gt_valid = depth_gt > 0
     has_input = depth_raw > 0
-    return {"all": gt_valid, "holes": gt_valid & ~has_input, "valid_input": gt_valid & has_input}
+    parts = gt_valid & (instance > 0) if instance is not None else np.zeros_like(gt_valid)
+    return {
+        "parts": parts,
+        "parts_holes": parts & ~has_input,
+        "all": gt_valid,
+        "holes": gt_valid & ~has_input,
+        "valid_input": gt_valid & has_input,
+    }
 
 
 @dataclass
@@ -188,10 +217,17 @@ class RegionMetrics:
 
     sums: dict[str, MetricSums] = field(default_factory=lambda: {r: MetricSums() for r in REGIONS})
 
-    def add(self, pred: np.ndarray, depth_raw: np.ndarray, depth_gt: np.ndarray) -> None:
-        """Add one frame: (H, W) arrays, metres (0 = invalid in ``depth_raw``/``depth_gt``)."""
+    def add(
+        self,
+        pred: np.ndarray,
+        depth_raw: np.ndarray,
+        depth_gt: np.ndarray,
+        instance: np.ndarray | None = None,
+    ) -> None:
+        """Add one frame: (H, W) arrays, metres (0 = invalid in ``depth_raw``/``depth_gt``);
+        ``instance`` (H, W) integer ids for the parts regions (None: they stay empty)."""
         _check_frame(pred, depth_raw, depth_gt)
-        for region, mask in region_masks(depth_raw, depth_gt).items():
+        for region, mask in region_masks(depth_raw, depth_gt, instance).items():
             self.sums[region].add(pred, depth_gt, mask)
 
     def result(self) -> dict[str, dict[str, float]]:
@@ -200,11 +236,16 @@ class RegionMetrics:
         return {r: s.result() for r, s in self.sums.items()}
 
 
-def compute_metrics(pred: np.ndarray, depth_raw: np.ndarray, depth_gt: np.ndarray) -> dict:
+def compute_metrics(
+    pred: np.ndarray,
+    depth_raw: np.ndarray,
+    depth_gt: np.ndarray,
+    instance: np.ndarray | None = None,
+) -> dict:
     """Metrics of one frame: ``{region: {RMSE, MAE, Rel, delta<1.05, delta<1.10, delta<1.25,
     pixels}}`` (see :meth:`RegionMetrics.result`)."""
     m = RegionMetrics()
-    m.add(pred, depth_raw, depth_gt)
+    m.add(pred, depth_raw, depth_gt, instance)
     return m.result()
 
 
@@ -269,6 +310,7 @@ class MetricsAccumulator:
         domain: str,
         material: np.ndarray | None = None,
         material_names: Mapping[int, str] | None = None,
+        instance: np.ndarray | None = None,
     ) -> None:
         """Add one frame.
 
@@ -281,8 +323,11 @@ class MetricsAccumulator:
                 id 0 is no material and in no material group.
             material_names: id -> name for the ``material:<name>`` labels (ids missing here
                 are labelled by number); only with ``material``.
+            instance: optional (H, W) integer instance ids (``Frame.extras["instance"]``),
+                > 0 = a part: the ``parts`` and ``parts_holes`` regions.
         """
         _check_frame(pred, depth_raw, depth_gt)
+        _check_instance(instance, depth_gt.shape)
         if not isinstance(domain, str) or not domain:
             raise ValueError(f"domain: expected a non-empty string, got {domain!r}")
         if material is not None:
@@ -300,7 +345,14 @@ class MetricsAccumulator:
         valid = depth_gt > 0
         terms = _terms(pred[valid], depth_gt[valid])
         has_input = depth_raw[valid] > 0
-        regions = {"all": slice(None), "holes": ~has_input, "valid_input": has_input}
+        on_part = instance[valid] > 0 if instance is not None else np.zeros_like(has_input)
+        regions = {
+            "parts": on_part,
+            "parts_holes": on_part & ~has_input,
+            "all": slice(None),
+            "holes": ~has_input,
+            "valid_input": has_input,
+        }
         groups: dict[str, np.ndarray | slice] = {
             "all": slice(None),
             f"domain:{domain}": slice(None),
@@ -375,7 +427,8 @@ def markdown_table(
         average: ``pooled`` or ``frame_mean`` (which adds a ``frames`` column).
 
     Returns a caption line naming the group and the average, then the table: method | region |
-    pixels | RMSE mm | MAE mm | Rel | d<1.05 | d<1.10 | d<1.25.
+    pixels | RMSE mm | MAE mm | Rel | d<1.05 | d<1.10 | d<1.25. The parts regions are left out
+    when no method has a pixel in them (no instance pass).
     """
     if average not in AVERAGES:
         raise ValueError(f"average: expected one of {AVERAGES}, got {average!r}")
@@ -392,9 +445,16 @@ def markdown_table(
         "|---|---|" + "---:|" * (len(head) - 2),
     ]
     empty = {"pixels": 0, "frames": 0, average: dict.fromkeys(METRIC_KEYS, math.nan)}
+    # The parts regions need an instance pass: left out when no method has a pixel there.
+    shown = [
+        r
+        for r in REGIONS
+        if r not in PART_REGIONS
+        or any(res.get(group, {}).get(r, empty)["pixels"] for res in results_by_method.values())
+    ]
     for method, result in results_by_method.items():
         regions = result.get(group, {})
-        for region in REGIONS:
+        for region in shown:
             cell = regions.get(region, empty)
             m = cell[average]
             row = [method, region, str(cell["pixels"])]

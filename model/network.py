@@ -66,15 +66,28 @@ class ModelConfig:
     fill: str = "nearest"
     """How the measured depth's holes are filled before the network (``FILLS``): ``none``
     keeps them 0; the others are the classical completers of :mod:`model.completers`."""
-    early_feedback: bool = True
-    """Depth heads at each coarser decoder scale (stride 16, 8, 4, 2), for a multi-scale loss."""
+    early_feedback: bool = False
+    """Depth heads at each coarser decoder scale (stride 16, 8, 4, 2), for a multi-scale loss;
+    only the early-feedback loss trains them, so a training config with them needs
+    ``loss.w_early > 0`` (the paper's full model, ``configs/train/ours.yaml``: 0.5)."""
     rgb_head: bool = False
-    """Auxiliary head reconstructing the input RGB (multi-task learning)."""
+    """Auxiliary head reconstructing the input RGB (multi-task learning); needs
+    ``loss.w_rgb > 0`` in a training config."""
     norm: str = "batch"
     """Normalisation layers: ``batch`` (as torchvision; SyncBatchNorm under multi-GPU DDP) or
     ``group`` (GroupNorm, per sample: small batches, and DDP on CPU equal to one process)."""
-    depth_unit_m: float = 1.0
-    """Depth (input and predicted correction) is divided by this before the network, metres."""
+    depth_unit_m: float = 0.01
+    """Depth (input and predicted correction) is divided by this before the network, metres:
+    0.01 = the network sees and predicts centimetres."""
+    depth_centre: bool = True
+    """Centre the input depth per sample: subtract the mean of its valid (> 0) pixels before
+    scaling by ``depth_unit_m``, so the network sees shape, not distance; holes of an unfilled
+    input (``fill: none``) stay 0. A direct (non-residual) prediction is then made relative to
+    that mean too."""
+    width: float = 1.0
+    """Channel multiplier of the encoder (ResNets: the stem and the four stages, each rounded to
+    a multiple of 8) and of ``decoder_channels``; compute falls about as its square. Pretrained
+    ``encoder_weights`` need 1."""
     init_depth_m: float = 1.0
     """Without ``residual``: the depth an untrained network predicts everywhere, metres (the
     working range; a head starting at 0 m would spend its first thousands of steps there)."""
@@ -99,6 +112,65 @@ class ModelConfig:
             )
         if self.depth_unit_m <= 0:
             raise ValueError(f"depth_unit_m must be > 0, got {self.depth_unit_m}")
+        if not 0 < self.width <= 4:
+            raise ValueError(f"width must be in (0, 4], got {self.width}")
+        if self.width != 1 and self.encoder_weights:
+            raise ValueError(
+                f"encoder_weights {self.encoder_weights!r} are for the full-width encoder; "
+                f"width {self.width} needs 1 (or no pretrained weights)"
+            )
+        if self.width != 1 and self.encoder == "vgg16":
+            raise ValueError("width != 1 is implemented for the ResNet encoders only")
+
+    def decoder_widths(self) -> tuple[int, ...]:
+        """``decoder_channels`` times ``width``, each rounded to a multiple of 8 (at least 8)."""
+        return tuple(scaled_channels(c, self.width) for c in self.decoder_channels)
+
+
+def scaled_channels(channels: int, width: float) -> int:
+    """``channels * width`` rounded to a multiple of 8, at least 8 (``channels`` at width 1)."""
+    if width == 1:
+        return channels
+    return max(8, int(round(channels * width / 8)) * 8)
+
+
+class ScaledResNet(torchvision.models.resnet.ResNet):
+    """torchvision's ResNet layout (same blocks, strides and initialisation) with every stage's
+    channels multiplied by ``width``: stem 64w, stages 64w, 128w, 256w, 512w (x4 for
+    bottlenecks). No classifier."""
+
+    def __init__(self, block: type, layers: list[int], width: float):
+        nn.Module.__init__(self)
+        planes = [scaled_channels(64 * 2**i, width) for i in range(4)]
+        self._norm_layer = nn.BatchNorm2d
+        self.inplanes, self.dilation, self.groups, self.base_width = planes[0], 1, 1, 64
+        self.conv1 = nn.Conv2d(3, planes[0], kernel_size=7, stride=2, padding=3, bias=False)
+        self.bn1 = nn.BatchNorm2d(planes[0])
+        self.relu = nn.ReLU(inplace=True)
+        self.maxpool = nn.MaxPool2d(kernel_size=3, stride=2, padding=1)
+        self.layer1 = self._make_layer(block, planes[0], layers[0])
+        self.layer2 = self._make_layer(block, planes[1], layers[1], stride=2)
+        self.layer3 = self._make_layer(block, planes[2], layers[2], stride=2)
+        self.layer4 = self._make_layer(block, planes[3], layers[3], stride=2)
+        for m in self.modules():
+            if isinstance(m, nn.Conv2d):
+                nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
+            elif isinstance(m, nn.BatchNorm2d):
+                nn.init.constant_(m.weight, 1)
+                nn.init.constant_(m.bias, 0)
+
+
+def _resnet_builder(name: str, width: float) -> Callable[..., nn.Module]:
+    """The torchvision builder of ResNet ``name`` at width 1, else a :class:`ScaledResNet`."""
+    if width == 1:
+        return getattr(torchvision.models, name)
+    r = torchvision.models.resnet
+    block, layers = {
+        "resnet18": (r.BasicBlock, [2, 2, 2, 2]),
+        "resnet34": (r.BasicBlock, [3, 4, 6, 3]),
+        "resnet50": (r.Bottleneck, [3, 4, 6, 3]),
+    }[name]
+    return lambda weights=None: ScaledResNet(block, layers, width)
 
 
 @dataclass(frozen=True)
@@ -199,7 +271,8 @@ class ResNetEncoder(nn.Module):
         self.stem = nn.Sequential(conv1, net.bn1, net.relu)
         self.pool = nn.MaxPool2d(3, 2, 1, return_indices=True)
         self.layers = nn.ModuleList([net.layer1, net.layer2, net.layer3, net.layer4])
-        chans = [conv1.in_channels, 64] + [self._out_channels(layer) for layer in self.layers]
+        chans = [conv1.in_channels, conv1.out_channels]
+        chans += [self._out_channels(layer) for layer in self.layers]
         self.info = EncoderInfo(tuple(chans[:5]), chans[5], (False, True, False, False, False))
 
     @staticmethod
@@ -259,11 +332,11 @@ class VGGEncoder(nn.Module):
         return EncoderOutput(skips, y, indices)
 
 
-ENCODERS: dict[str, Callable[[tuple[str, ...], str], nn.Module]] = {
-    "resnet18": lambda i, w: ResNetEncoder(torchvision.models.resnet18, i, w),
-    "resnet34": lambda i, w: ResNetEncoder(torchvision.models.resnet34, i, w),
-    "resnet50": lambda i, w: ResNetEncoder(torchvision.models.resnet50, i, w),
-    "vgg16": lambda i, w: VGGEncoder(torchvision.models.vgg16_bn, i, w),
+ENCODERS: dict[str, Callable[[tuple[str, ...], str, float], nn.Module]] = {
+    "resnet18": lambda i, w, k: ResNetEncoder(_resnet_builder("resnet18", k), i, w),
+    "resnet34": lambda i, w, k: ResNetEncoder(_resnet_builder("resnet34", k), i, w),
+    "resnet50": lambda i, w, k: ResNetEncoder(_resnet_builder("resnet50", k), i, w),
+    "vgg16": lambda i, w, k: VGGEncoder(torchvision.models.vgg16_bn, i, w),
 }
 
 
@@ -277,6 +350,8 @@ MA_KARAMAN = ModelConfig(
     residual=False,
     fill="none",
     early_feedback=False,
+    depth_unit_m=1.0,
+    depth_centre=False,
     decoder_channels=(256, 128, 64, 32, 16),
 )
 PRESETS = {"ours": ModelConfig(), "ma_karaman": MA_KARAMAN}
@@ -407,12 +482,12 @@ class DepthCompletionNet(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.cfg = cfg
-        self.encoder = ENCODERS[cfg.encoder](tuple(cfg.inputs), cfg.encoder_weights)
+        self.encoder = ENCODERS[cfg.encoder](tuple(cfg.inputs), cfg.encoder_weights, cfg.width)
         info: EncoderInfo = self.encoder.info
         self.in_channels = sum(INPUT_CHANNELS[i] for i in cfg.inputs)
         cin = info.bottom_channels
         levels, early = [], []
-        for k, cout in zip(range(4, -1, -1), cfg.decoder_channels, strict=True):
+        for k, cout in zip(range(4, -1, -1), cfg.decoder_widths(), strict=True):
             levels.append(DecoderLevel(cfg.upsampling, cin, info.skip_channels[k], cout, cfg.unet))
             if cfg.early_feedback and k > 0:
                 early.append(_zero_head(cout, 1))
@@ -420,7 +495,7 @@ class DepthCompletionNet(nn.Module):
         self.levels = nn.ModuleList(levels)
         self.early_heads = nn.ModuleList(early)
         self.head = _zero_head(cin, 1)
-        if not cfg.residual:
+        if not cfg.residual and not cfg.depth_centre:
             with torch.no_grad():
                 self.head.bias.fill_(cfg.init_depth_m / cfg.depth_unit_m)
                 for head in self.early_heads:
@@ -436,6 +511,23 @@ class DepthCompletionNet(nn.Module):
         if base is not None:
             out = base + out
         return F.softplus(out, beta=SOFTPLUS_BETA, threshold=20.0)
+
+    def input_tensor(
+        self, rgb: torch.Tensor, depth_fill: torch.Tensor, mask: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The encoder's input (B, C, H, W), channels ``cfg.inputs`` in order (RGB normalised
+        with ImageNet statistics, depth centred and in ``depth_unit_m``), and the per-sample
+        centre (B, 1, 1, 1) metres (None without ``depth_centre``)."""
+        cfg = self.cfg
+        centre = None
+        depth_in = depth_fill / cfg.depth_unit_m
+        if cfg.depth_centre:
+            known = (depth_fill > 0).to(depth_fill.dtype)
+            count = known.sum(dim=(2, 3), keepdim=True).clamp(min=1.0)
+            centre = (depth_fill * known).sum(dim=(2, 3), keepdim=True) / count
+            depth_in = (depth_fill - centre) / cfg.depth_unit_m * known
+        named = {"rgb": (rgb - self.rgb_mean) / self.rgb_std, "depth": depth_in, "mask": mask}
+        return torch.cat([named[i] for i in cfg.inputs], dim=1), centre
 
     def forward(
         self,
@@ -453,12 +545,7 @@ class DepthCompletionNet(nn.Module):
             )
         cfg = self.cfg
         h, w = rgb.shape[2:]
-        named = {
-            "rgb": (rgb - self.rgb_mean) / self.rgb_std,
-            "depth": depth_fill / cfg.depth_unit_m,
-            "mask": mask,
-        }
-        x = torch.cat([named[i] for i in cfg.inputs], dim=1)
+        x, centre = self.input_tensor(rgb, depth_fill, mask)
         ph, pw = (-h) % self.stride, (-w) % self.stride
         fill = depth_fill
         if ph or pw:
@@ -472,10 +559,10 @@ class DepthCompletionNet(nn.Module):
             y = level(y, enc.skips[k], enc.indices[k])
             if cfg.early_feedback and k > 0 and all_outputs:
                 s = 2**k
-                base = F.avg_pool2d(fill, s) if cfg.residual else None
+                base = F.avg_pool2d(fill, s) if cfg.residual else centre
                 d = self._depth(next(heads)(y), base)
                 early.append(d[:, :, : math.ceil(h / s), : math.ceil(w / s)])
-        depth = self._depth(self.head(y)[:, :, :h, :w], depth_fill if cfg.residual else None)
+        depth = self._depth(self.head(y)[:, :, :h, :w], depth_fill if cfg.residual else centre)
         if not all_outputs:
             return depth
         rgb_out = None

@@ -48,7 +48,8 @@ from realdata import __version__
 from realdata.config import from_dict, to_dict, write_resolved
 
 OPTIMIZERS = ("adamw", "sgd")
-SCHEDULES = ("cosine", "step", "constant")
+SCHEDULES = ("cosine", "step", "constant", "restarts")
+SCORE_REGIONS = ("holes", "parts_holes", "parts", "all", "valid_input")
 
 
 @dataclass(frozen=True)
@@ -68,8 +69,12 @@ class OptimConfig:
     weight_decay: float = 1e-4
     """Weight decay (decoupled for AdamW, L2 for SGD)."""
     schedule: str = "cosine"
-    """``cosine`` (to 0 at ``steps``), ``step`` (x ``step_gamma`` every ``step_every``) or
-    ``constant``; all after ``warmup_steps`` of linear warm-up."""
+    """``cosine`` (to 0 at ``steps``), ``step`` (x ``step_gamma`` every ``step_every``),
+    ``constant``, or ``restarts`` (cosine cycles ending at each step of ``restart_at`` and at
+    ``steps``, warm restarts after Loshchilov & Hutter: every cycle's end is a fully decayed
+    checkpoint, as for anytime learning curves); all after ``warmup_steps`` of linear warm-up."""
+    restart_at: tuple[int, ...] = ()
+    """``restarts`` schedule: the steps, increasing and below ``steps``, where a cycle ends."""
     warmup_steps: int = 20
     """Linear warm-up steps."""
     step_every: int = 100
@@ -88,6 +93,14 @@ class OptimConfig:
             raise ValueError(f"unknown schedule {self.schedule!r} (known: {SCHEDULES})")
         if self.steps < 1 or self.batch_size < 1 or self.lr <= 0:
             raise ValueError("optim.steps, optim.batch_size and optim.lr must be positive")
+        ends = list(self.restart_at)
+        if ends and self.schedule != "restarts":
+            raise ValueError("optim.restart_at is set but optim.schedule is not 'restarts'")
+        if ends != sorted(set(ends)) or any(not self.warmup_steps < e < self.steps for e in ends):
+            raise ValueError(
+                f"optim.restart_at must be increasing steps between warmup_steps "
+                f"({self.warmup_steps}) and steps ({self.steps}), got {self.restart_at}"
+            )
 
 
 @dataclass(frozen=True)
@@ -98,10 +111,16 @@ class EvalConfig:
     """Steps between evaluations on the val split (0 = only at the end)."""
     max_frames: int = 32
     """Val frames per evaluation (the first ones of each domain, in a fixed order); 0 = all."""
-    region: str = "all"
-    """Region whose pooled MAE is the score: ``all``, ``holes`` or ``valid_input``."""
+    region: str = "holes"
+    """Region whose pooled MAE is the score (the best checkpoint's): ``holes``, ``parts_holes``
+    (needs instance passes), ``parts``, ``all`` or ``valid_input``. On ``all`` a network that
+    leaves the input as it is scores nearly as well as one that fills holes right."""
     patience: int = 0
     """Stop after this many evaluations without a better score (0 = never stop early)."""
+
+    def __post_init__(self) -> None:
+        if self.region not in SCORE_REGIONS:
+            raise ValueError(f"eval.region {self.region!r} is not one of {SCORE_REGIONS}")
 
 
 @dataclass(frozen=True)
@@ -123,6 +142,30 @@ class TrainConfig:
     """Steps between kept ``step_N.pt`` checkpoints (0 = none)."""
     tensorboard: bool = True
     """Write TensorBoard scalars and, at each evaluation, an image grid."""
+    threads: int = 0
+    """torch intra-op threads of the training process (0 = torch's default, one per core).
+    With loader workers on a small machine, leave them a core: 2 threads next to a busy
+    worker on 2 cores made a step 7x slower."""
+
+    def __post_init__(self) -> None:
+        m, w = self.model, self.loss
+        if m.early_feedback != (w.w_early > 0):
+            raise ValueError(
+                "model.early_feedback builds depth heads at strides 16-2 that only the early-"
+                "feedback loss trains: set loss.w_early > 0 with it (the paper's full model: "
+                "0.5), or model.early_feedback: false"
+                if m.early_feedback
+                else "loss.w_early > 0 needs model.early_feedback: true (no early outputs)"
+            )
+        if m.rgb_head != (w.w_rgb > 0):
+            raise ValueError(
+                "model.rgb_head builds an RGB head that only the RGB loss trains: set "
+                "loss.w_rgb > 0 with it, or model.rgb_head: false"
+                if m.rgb_head
+                else "loss.w_rgb > 0 needs model.rgb_head: true (no RGB output)"
+            )
+        if self.threads < 0:
+            raise ValueError(f"threads must be >= 0, got {self.threads}")
 
 
 def resolve_device(name: str) -> torch.device:
@@ -142,7 +185,15 @@ def _lr_factor(step: int, cfg: OptimConfig) -> float:
         return 1.0
     if cfg.schedule == "step":
         return cfg.step_gamma ** ((step - cfg.warmup_steps) // max(1, cfg.step_every))
-    t = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
+    start, end = cfg.warmup_steps, cfg.steps
+    if cfg.schedule == "restarts":
+        # the cycle holding step: [previous end, next end); the first starts after warm-up
+        for e in (*cfg.restart_at, cfg.steps):
+            if step < e:
+                end = e
+                break
+            start = e
+    t = (step - start) / max(1, end - start)
     return 0.5 * (1.0 + math.cos(math.pi * min(1.0, t)))
 
 
@@ -169,7 +220,7 @@ def build_from_checkpoint(
 ) -> DepthCompletionNet:
     """The network stored in a checkpoint, in eval mode; ValueError naming ``source`` when the
     weights do not fit the network its config describes."""
-    cfg_dict, state = _upgrade_v01(ckpt["model_config"], ckpt["model"])
+    cfg_dict, state = _upgrade(ckpt["model_config"], ckpt["model"])
     cfg = from_dict(ModelConfig, cfg_dict, source=f"{source} model_config")
     net = DepthCompletionNet(cfg).to(device)
     try:
@@ -182,6 +233,19 @@ def build_from_checkpoint(
 def load_network(path: str | Path, device: torch.device | str = "cpu") -> DepthCompletionNet:
     """The network of the checkpoint file ``path``, in eval mode on ``device``."""
     return build_from_checkpoint(load_checkpoint(path, device), device, source=str(path))
+
+
+def _upgrade(cfg: dict, state: dict) -> tuple[dict, dict]:
+    """Config and weights of an older checkpoint in today's names and meanings: version 0.1
+    (:func:`_upgrade_v01`), and checkpoints from before per-sample depth centring and the
+    centimetre depth unit (``depth_centre`` absent: absolute depth in ``depth_unit_m``)."""
+    cfg, state = _upgrade_v01(cfg, state)
+    cfg = dict(cfg)
+    if "depth_centre" not in cfg:
+        cfg["depth_centre"] = False
+        cfg.setdefault("depth_unit_m", 1.0)
+        cfg.setdefault("early_feedback", True)
+    return cfg, state
 
 
 def _upgrade_v01(cfg: dict, state: dict) -> tuple[dict, dict]:
@@ -303,6 +367,8 @@ def train(
     Returns a summary: final step, first and last losses, seconds per step, best score/step.
     """
     out = Path(out)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
     d, dev = init_distributed(resolve_device(device))
     sources = _sources(cfg, data)
     ckpt_path = out / "checkpoints" / "last.pt"
@@ -449,7 +515,13 @@ def train(
         if tb is not None:
             tb.close()
     _barrier(d)
+    evals = out / "eval.jsonl"
+    warnings = fill_warnings(read_log(out, "eval.jsonl")) if d.main and evals.exists() else []
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
     return {
+        "warnings": warnings,
+        "static_frames": train_set.static_frames,
         "step": state.step,
         "first_loss": first,
         "last_loss": state.loss if done else None,
@@ -499,7 +571,9 @@ def _evaluate_and_track(state, evaluator, tb, checkpoint, out, net, d, dev) -> N
 
 
 class _Evaluator:
-    """Validation on the val split of the sources: pooled MAE per domain, weighted score."""
+    """Validation on the val split of the sources: pooled MAE per domain in the configured
+    region, weighted into the score; the same for the input fill, once, to tell whether the
+    network ever left it."""
 
     def __init__(self, cfg: TrainConfig, sources, dev: torch.device):
         self.cfg, self.dev = cfg, dev
@@ -510,6 +584,7 @@ class _Evaluator:
             self.data = None
         self.weights = {}
         self.grid = None
+        self.fill_result: dict | None = None
         if self.data is not None:
             self.weights = self.data.domain_weights("val_weight")
             per_domain: dict[str, list[int]] = {}
@@ -517,22 +592,29 @@ class _Evaluator:
                 per_domain.setdefault(dom, []).append(i)
             k = cfg.eval.max_frames
             self.indices = sorted(i for idx in per_domain.values() for i in (idx[:k] if k else idx))
+            self.fill_result = self._score(lambda b: b["fill"])
 
     @torch.no_grad()
     def run(self, net: torch.nn.Module) -> dict:
-        from model.metrics import MetricsAccumulator
-
         if self.data is None:
             return {"score": float("nan"), "domains": {}, "frames": 0}
         net.eval()
+        result = self._score(lambda b: net(b["rgb"], b["fill"], b["mask"]), grid=True)
+        result["fill"] = {k: self.fill_result[k] for k in ("score", "holes_MAE", "parts_holes_MAE")}
+        return result
+
+    def _score(self, predict, grid: bool = False) -> dict:
+        from model.metrics import MetricsAccumulator
+
         acc = MetricsAccumulator()
         first = None
         for i in self.indices:
             s = self.data[i]
             b = {k: v[None].to(self.dev) for k, v in s.items()}
-            pred = net(b["rgb"], b["fill"], b["mask"])[0, 0].float().cpu().numpy()
+            pred = predict(b)[0, 0].float().cpu().numpy()
             raw, gt = s["depth_raw"][0].numpy(), s["depth_gt"][0].numpy()
-            acc.add(pred, raw, gt, domain=self.data.domains[i])
+            parts = s["parts"][0].numpy().astype(np.uint8)
+            acc.add(pred, raw, gt, domain=self.data.domains[i], instance=parts)
             if first is None:
                 first = (s, pred)
         r = acc.result()
@@ -542,18 +624,50 @@ class _Evaluator:
                 "MAE": r[g][region]["pooled"]["MAE"],
                 "RMSE": r[g][region]["pooled"]["RMSE"],
                 "holes_MAE": r[g]["holes"]["pooled"]["MAE"],
+                "parts_holes_MAE": r[g]["parts_holes"]["pooled"]["MAE"],
             }
             for g in r
             if g.startswith("domain:")
         }
         num = sum(self.weights.get(k, 0.0) * m["MAE"] for k, m in domains.items())
         den = sum(self.weights.get(k, 0.0) for k in domains if np.isfinite(domains[k]["MAE"]))
-        self.grid = _sample_grid(*first) if first is not None else None
+        if grid:
+            self.grid = _sample_grid(*first) if first is not None else None
         return {
             "score": num / den if den else float("nan"),
+            "holes_MAE": r["all"]["holes"]["pooled"]["MAE"],
+            "parts_holes_MAE": r["all"]["parts_holes"]["pooled"]["MAE"],
             "domains": domains,
             "frames": len(self.indices),
         }
+
+
+def fill_warnings(history: list[dict], tolerance: float = 0.01) -> list[str]:
+    """Warnings about evaluations (``eval.jsonl`` lines with the fill's scores) in which the
+    network's holes MAE never left the fill it corrects (within ``tolerance``, relative), or
+    never beat it: the run learned nothing on the holes, whatever its other figures."""
+    rows = [
+        h for h in history if "fill" in h and math.isfinite(h["fill"].get("holes_MAE", math.nan))
+    ]
+    if not rows:
+        return []
+    ref = rows[0]["fill"]["holes_MAE"]
+    nets = [h["holes_MAE"] for h in rows if math.isfinite(h.get("holes_MAE", math.nan))]
+    if not nets or ref <= 0:
+        return []
+    best = min(nets)
+    if all(abs(n - ref) <= tolerance * ref for n in nets):
+        return [
+            f"the network's holes MAE never left its fill in {len(nets)} evaluation(s): "
+            f"best {best * 1000:.2f} mm, fill {ref * 1000:.2f} mm (within {tolerance:.0%}); "
+            "it has learned nothing on the holes"
+        ]
+    if best >= ref:
+        return [
+            f"the network never beat its fill on holes: best {best * 1000:.2f} mm, fill "
+            f"{ref * 1000:.2f} mm"
+        ]
+    return []
 
 
 def _sample_grid(sample: dict, pred: np.ndarray) -> np.ndarray:

@@ -273,8 +273,13 @@ def test_fill_depth(plane_scene):
     none = fill_depth("none", rgb, raw)
     np.testing.assert_array_equal(none, raw)
     assert none is not raw
+    measured = raw > 0
     for name in FILLING:
-        np.testing.assert_array_equal(fill_depth(name, rgb, raw), run(name, rgb, raw))
+        # the holes as the completer fills them, the measured pixels as measured
+        want = np.where(measured, raw, run(name, rgb, raw))
+        np.testing.assert_array_equal(fill_depth(name, rgb, raw), want)
+    # ip_basic changes measured pixels (dilation, blur): the fill keeps them
+    assert not np.array_equal(run("ip_basic", rgb, raw)[measured], raw[measured])
 
 
 def test_unknown_names():

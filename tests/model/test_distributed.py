@@ -19,13 +19,19 @@ from model.train import EvalConfig, OptimConfig, TrainConfig, train
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def ddp_config() -> TrainConfig:
-    """GroupNorm (per sample) and fully valid toy ground truth: the mean of the two ranks'
-    losses is exactly the one-process loss, so the runs must agree to float tolerance."""
+def ddp_config(threads: int = 0) -> TrainConfig:
+    """GroupNorm (per sample), fully valid toy ground truth and the plain masked mean (the
+    hole share normalises by each rank's own hole count): the mean of the two ranks' losses
+    is exactly the one-process loss, so the runs must agree to float tolerance.
+
+    lr 1e-4: at 1e-3 AdamW moves this toy so far in 3 steps that max-unpool argmax choices
+    flip on float rounding, and the one-process reference diverged from the ranks after step
+    2 (4 of 4 runs on a fresh clone)."""
     return TrainConfig(
         model=ModelConfig(norm="group", early_feedback=True),
-        optim=OptimConfig(steps=3, batch_size=4, lr=1e-3, warmup_steps=1),
-        loss=LossConfig(w_early=0.5, w_smooth=0.01),
+        optim=OptimConfig(steps=3, batch_size=4, lr=1e-4, warmup_steps=1),
+        loss=LossConfig(w_early=0.5, w_smooth=0.01, hole_share=None),
+        threads=threads,
         data=DataConfig(augment=AugmentConfig(crop_hw=(32, 48), hflip=True)),
         eval=EvalConfig(max_frames=1),
         log_every=1,
@@ -54,13 +60,17 @@ def test_torchrun_two_ranks_equal_each_other_and_one_process(toy_dataset, tmp_pa
     r1 = torch.load(out / "params_rank1.pt", weights_only=True)
     single_out = tmp_path / "single"
     saved = {}
-    train(
-        ddp_config(),
-        toy_dataset,
-        single_out,
-        device="cpu",
-        hooks=[lambda s: saved.update(s.net.state_dict()) if s.step == 3 else None],
-    )
+    threads = torch.get_num_threads()
+    try:  # one thread, as each rank: reductions then sum in the same order
+        train(
+            ddp_config(threads=1),
+            toy_dataset,
+            single_out,
+            device="cpu",
+            hooks=[lambda s: saved.update(s.net.state_dict()) if s.step == 3 else None],
+        )
+    finally:
+        torch.set_num_threads(threads)
     assert set(r0) == set(r1) == set(saved)
     for k in saved:
         torch.testing.assert_close(r0[k], r1[k], rtol=0, atol=0, msg=f"ranks differ at {k}")

@@ -108,12 +108,12 @@ def test_gradient_term_both_directions():
 
 def test_smoothness_term_3x3():
     depth = img([[0.0, 1.0, 0.0], [2.0, 1.0, 5.0], [0.0, 4.0, 0.0]])
-    # centre: d_xx = 2 - 2 + 5 = 5, d_yy = 1 - 2 + 4 = 3 -> 25 + 9
-    assert float(smoothness_loss(depth, torch.ones_like(depth))) == pytest.approx(34.0)
+    # centre: d_xx = 2 - 2 + 5 = 5, d_yy = 1 - 2 + 4 = 3 -> |5| + |3|
+    assert float(smoothness_loss(depth, torch.ones_like(depth))) == pytest.approx(8.0)
     # corners are not in the stencil
     gt = torch.ones_like(depth)
     gt[..., 0, 0] = 0
-    assert float(smoothness_loss(depth, gt)) == pytest.approx(34.0)
+    assert float(smoothness_loss(depth, gt)) == pytest.approx(8.0)
     gt[..., 0, 1] = 0
     assert float(smoothness_loss(depth, gt)) == 0.0
 
@@ -121,10 +121,24 @@ def test_smoothness_term_3x3():
 def test_smoothness_term_two_pixels():
     depth = img([[0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, 0]])
     gt = torch.ones_like(depth)
-    # (1,1): d_xx = -2, d_yy = -2 -> 8; (1,2): d_xx = 1, d_yy = 0 -> 1
-    assert float(smoothness_loss(depth, gt)) == pytest.approx(4.5)
+    # (1,1): d_xx = -2, d_yy = -2 -> 4; (1,2): d_xx = 1, d_yy = 0 -> 1
+    assert float(smoothness_loss(depth, gt)) == pytest.approx(2.5)
     gt[..., 1, 3] = 0  # (1,2)'s right neighbour
-    assert float(smoothness_loss(depth, gt)) == pytest.approx(8.0)
+    assert float(smoothness_loss(depth, gt)) == pytest.approx(4.0)
+
+
+def test_smoothness_scales_with_depth_like_the_prediction_term():
+    """Both terms are in metres: multiplying depths by 1000 (mm) multiplies both by 1000, so
+    their ratio, and what ``w_smooth`` means, does not depend on the unit."""
+    g = torch.Generator().manual_seed(3)
+    gt = 1 + torch.rand(1, 1, 6, 7, generator=g, dtype=torch.float64)
+    pred = 1 + torch.rand(1, 1, 6, 7, generator=g, dtype=torch.float64)
+    batch = {"depth_gt": gt, "mask": torch.ones_like(gt)}
+    cfg = LossConfig(w_smooth=1.0)
+    _, t1 = completion_loss(cfg, batch, pred)
+    _, t2 = completion_loss(cfg, {"depth_gt": gt * 1000, "mask": batch["mask"]}, pred * 1000)
+    r1 = float(t1["smooth"] / t1["pred"])
+    assert float(t2["smooth"] / t2["pred"]) == pytest.approx(r1) and r1 > 0.1
 
 
 def test_early_stride():
@@ -162,11 +176,49 @@ def test_rgb_term():
 def test_hole_weight():
     depth = img([[1.0, 1.0]])
     batch = {"depth_gt": img([[2.0, 4.0]]), "mask": img([[1.0, 0.0]])}
-    assert float(completion_loss(LossConfig(), batch, depth)[0]) == pytest.approx(2.0)
+    plain = LossConfig(hole_share=None)
+    assert float(completion_loss(plain, batch, depth)[0]) == pytest.approx(2.0)
     # (1 * 1 + 3 * 3) / (1 + 3)
-    total, terms = completion_loss(LossConfig(hole_weight=3.0), batch, depth)
+    cfg = LossConfig(hole_share=None, hole_weight=3.0)
+    total, terms = completion_loss(cfg, batch, depth)
     assert float(total) == pytest.approx(2.5) and list(terms) == ["pred"]
-    assert float(prediction_loss(LossConfig(hole_weight=3.0), depth, *batch.values())) == 2.5
+    assert float(prediction_loss(cfg, depth, *batch.values())) == 2.5
+    with pytest.raises(ValueError, match="hole_weight applies to the plain masked mean only"):
+        LossConfig(hole_weight=3.0)
+
+
+def test_hole_share_splits_the_term_whatever_the_pixel_counts():
+    # 1 hole (error 3) among 4 measured pixels (errors 1, 1, 1, 1)
+    depth = img([[1.0, 1.0, 1.0, 1.0, 1.0]])
+    gt = img([[2.0, 2.0, 2.0, 2.0, 4.0]])
+    mask = img([[1.0, 1.0, 1.0, 1.0, 0.0]])
+    for share, want in ((0.5, 0.5 * 3 + 0.5 * 1), (0.8, 0.8 * 3 + 0.2 * 1), (0.0, 1.0)):
+        assert float(prediction_loss(LossConfig(hole_share=share), depth, gt, mask)) == (
+            pytest.approx(want)
+        )
+    # the plain mean gives the hole a fifth of the weight
+    assert float(prediction_loss(LossConfig(hole_share=None), depth, gt, mask)) == 7 / 5
+    # a batch without holes, or with holes only, uses the mean it has
+    assert float(prediction_loss(LossConfig(), depth, gt, torch.ones_like(mask))) == 7 / 5
+    assert float(prediction_loss(LossConfig(), depth, gt, torch.zeros_like(mask))) == 7 / 5
+    # the gradient on the hole pixel carries the share: d/dpred of 0.5 * |err| over 1 pixel
+    d = depth.clone().requires_grad_(True)
+    prediction_loss(LossConfig(hole_share=0.5), d, gt, mask).backward()
+    assert d.grad[0, 0, 0, 4].item() == pytest.approx(-0.5)
+    assert d.grad[0, 0, 0, :4].tolist() == pytest.approx([-0.125] * 4)
+    with pytest.raises(ValueError, match=r"hole_share is a share in \[0, 1\]"):
+        LossConfig(hole_share=1.5)
+
+
+def test_part_weight_weighs_part_pixels_within_each_mean():
+    depth = img([[1.0, 1.0, 1.0]])
+    gt = img([[2.0, 4.0, 2.0]])  # errors 1, 3, 1
+    mask = torch.ones_like(gt)
+    parts = img([[0.0, 1.0, 0.0]])
+    cfg = LossConfig(part_weight=3.0)
+    assert float(prediction_loss(cfg, depth, gt, mask, parts)) == pytest.approx((1 + 3 * 3 + 1) / 5)
+    with pytest.raises(ValueError, match="parts"):
+        completion_loss(cfg, {"depth_gt": gt, "mask": mask}, depth)
 
 
 def test_masked_l1_unchanged():
@@ -227,7 +279,8 @@ def grad(t: torch.Tensor) -> torch.Tensor:
 
 TERMS = {
     "pred": dict(w_pred=1.0),
-    "pred_holes": dict(w_pred=1.0, hole_weight=3.0),
+    "pred_holes": dict(w_pred=1.0, hole_share=None, hole_weight=3.0),
+    "pred_share": dict(w_pred=1.0, hole_share=0.7),
     "grad": dict(w_pred=0.0, w_grad=1.0),
     "smooth": dict(w_pred=0.0, w_smooth=1.0),
     "early": dict(w_pred=0.0, w_early=1.0),
@@ -319,6 +372,13 @@ def test_shapes_checked():
     with pytest.raises(ValueError, match=r"depth: expected shape \(B, 1, 4, 4\)"):
         completion_loss(LossConfig(), {"depth_gt": gt}, torch.ones(1, 1, 4, 5))
     with pytest.raises(ValueError, match="not .* any power of two"):
-        completion_loss(LossConfig(w_early=1.0), {"depth_gt": gt}, gt, [torch.ones(1, 1, 3, 3)])
-    with pytest.raises(ValueError, match="no 'mask'"):
-        completion_loss(LossConfig(hole_weight=2.0), {"depth_gt": gt}, gt)
+        completion_loss(
+            LossConfig(w_early=1.0),
+            {"depth_gt": gt, "mask": torch.ones_like(gt)},
+            gt,
+            [torch.ones(1, 1, 3, 3)],
+        )
+    with pytest.raises(ValueError, match=r"needs batch\['mask'\]"):
+        completion_loss(LossConfig(hole_share=None, hole_weight=2.0), {"depth_gt": gt}, gt)
+    with pytest.raises(ValueError, match=r"needs batch\['mask'\]"):
+        completion_loss(LossConfig(), {"depth_gt": gt}, gt)

@@ -33,7 +33,27 @@ PRED = np.array([[1.25, 2.15, 3.6], [7.0, 0.0, 1.02]])
 #   (0,2) gt 4  pred 3.6   err 0.4   rel 0.1    ratio 1.111: passes 1.25
 #   (1,1) gt 2  pred 0     err 2.0   rel 1.0    no depth: fails every delta
 #   (1,2) gt 1  pred 1.02  err 0.02  rel 0.02   ratio 1.02: passes all
+# Instance ids: parts at (0,0), (0,2), (1,1) among the valid pixels ((1,0) has no truth).
+INST = np.array([[1, 0, 2], [3, 1, 0]], np.uint16)
 EXPECTED = {
+    "parts": {
+        "pixels": 3,
+        "MAE": 2.65 / 3,
+        "RMSE": math.sqrt(4.2225 / 3),
+        "Rel": 1.35 / 3,
+        "delta<1.05": 0.0,
+        "delta<1.10": 0.0,
+        "delta<1.25": 1 / 3,
+    },
+    "parts_holes": {
+        "pixels": 1,
+        "MAE": 2.0,
+        "RMSE": 2.0,
+        "Rel": 1.0,
+        "delta<1.05": 0.0,
+        "delta<1.10": 0.0,
+        "delta<1.25": 0.0,
+    },
     "all": {
         "pixels": 5,
         "MAE": 2.82 / 5,
@@ -70,15 +90,27 @@ def assert_metrics(got: dict, expected: dict) -> None:
 
 
 def test_every_metric_and_region_matches_hand_computed_values():
-    m = compute_metrics(PRED, RAW, GT)
-    assert tuple(m) == REGIONS == ("all", "holes", "valid_input")
+    m = compute_metrics(PRED, RAW, GT, INST)
+    assert tuple(m) == REGIONS == ("parts", "parts_holes", "all", "holes", "valid_input")
     for region in REGIONS:
         assert set(m[region]) == {*METRIC_KEYS, "pixels"}
         assert_metrics(m[region], EXPECTED[region])
+    # the accumulator agrees, and without an instance pass the parts regions are empty
+    acc = MetricsAccumulator()
+    acc.add(PRED, RAW, GT, domain="synthetic", instance=INST)
+    for region in REGIONS:
+        cell = acc.result()["all"][region]
+        assert_metrics({**cell["pooled"], "pixels": cell["pixels"]}, EXPECTED[region])
+    m = compute_metrics(PRED, RAW, GT)
+    assert m["parts"]["pixels"] == m["parts_holes"]["pixels"] == 0
+    with pytest.raises(ValueError, match="instance"):
+        compute_metrics(PRED, RAW, GT, INST[:, :2])
 
 
 def test_float32_inputs_give_the_same_metrics():
-    m = compute_metrics(PRED.astype(np.float32), RAW.astype(np.float32), GT.astype(np.float32))
+    m = compute_metrics(
+        PRED.astype(np.float32), RAW.astype(np.float32), GT.astype(np.float32), INST
+    )
     for region in REGIONS:
         for k, v in EXPECTED[region].items():
             assert m[region][k] == pytest.approx(v, rel=1e-6), (region, k)
@@ -242,7 +274,9 @@ def test_markdown_table_is_labelled_and_formatted():
     )
     assert "| network | holes | 0 | n/a | n/a | n/a | n/a | n/a | n/a |" in md
     assert "| network | valid_input | 4 | 0.00 | 0.00 | 0.0000 | 1.0000 | 1.0000 | 1.0000 |" in md
-    assert len([row for row in md.splitlines() if row.startswith("| n")]) == 2 * len(REGIONS)
+    # no instance pass: the parts regions are left out
+    assert len([row for row in md.splitlines() if row.startswith("| n")]) == 2 * 3
+    assert "| parts" not in md
 
     md = markdown_table(by_method, group="domain:real", average="frame_mean")
     assert md.startswith("Group `domain:real`, frame_mean: ")

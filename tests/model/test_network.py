@@ -17,6 +17,7 @@ from model.network import (
     DecoderLevel,
     DepthCompletionNet,
     ModelConfig,
+    count_parameters,
 )
 
 
@@ -54,7 +55,7 @@ def test_trained_head_changes_output_and_never_goes_negative():
     torch.manual_seed(0)
     net = DepthCompletionNet(ModelConfig())
     torch.nn.init.normal_(net.head.weight, std=1.0)
-    torch.nn.init.constant_(net.head.bias, -5.0)
+    torch.nn.init.constant_(net.head.bias, -500.0)  # -5 m in the centimetre unit
     rgb, fill, mask = _inputs()
     out = net(rgb, fill, mask)
     assert not torch.equal(out, fill)
@@ -62,10 +63,18 @@ def test_trained_head_changes_output_and_never_goes_negative():
 
 
 def test_direct_prediction_starts_at_the_initial_depth_and_can_learn_holes():
-    net = DepthCompletionNet(ModelConfig(residual=False, fill="none", init_depth_m=0.8))
+    absolute = ModelConfig(
+        residual=False, fill="none", init_depth_m=0.8, depth_centre=False, depth_unit_m=1.0
+    )
+    net = DepthCompletionNet(absolute)
     rgb, fill, mask = _inputs()
     out = net(rgb, fill * mask, mask)
     torch.testing.assert_close(out, torch.full_like(out, 0.8))
+    # centred: an untrained direct prediction is each sample's mean valid input depth
+    net = DepthCompletionNet(ModelConfig(residual=False, fill="none"))
+    out = net(rgb, fill * mask, mask)
+    mean = (fill * mask).sum(dim=(2, 3), keepdim=True) / mask.sum(dim=(2, 3), keepdim=True)
+    torch.testing.assert_close(out, mean.expand_as(out))
     # residual over a raw input: holes (0) still get a gradient
     net = DepthCompletionNet(ModelConfig(fill="none"))
     out = net(rgb, fill * mask, mask)
@@ -100,7 +109,7 @@ def test_vgg_unpooling_puts_values_where_its_encoder_pooled():
     torch.manual_seed(0)
     net = DepthCompletionNet(ModelConfig(encoder="vgg16", upsampling="unpool")).eval()
     rgb, fill, mask = _inputs(b=1, h=64, w=64)  # a multiple of the stride: no padding
-    x = torch.cat([(rgb - net.rgb_mean) / net.rgb_std, fill, mask], 1)
+    x, _ = net.input_tensor(rgb, fill, mask)
     with torch.no_grad():
         enc = net.encoder(x, with_indices=True)
         # the encoder's own pools: recompute the first block's pooling independently
@@ -125,7 +134,7 @@ def test_resnet_unpooling_uses_the_stem_max_pool_indices():
     torch.manual_seed(0)
     net = DepthCompletionNet(ModelConfig(encoder="resnet18", upsampling="unpool")).eval()
     rgb, fill, mask = _inputs(b=1)
-    x = torch.cat([(rgb - net.rgb_mean) / net.rgb_std, fill, mask], 1)
+    x, _ = net.input_tensor(rgb, fill, mask)
     with torch.no_grad():
         enc = net.encoder(x, with_indices=True)
         stem = net.encoder.stem(x)
@@ -180,3 +189,35 @@ def test_bad_configs_and_shapes_are_refused():
     rgb, fill, mask = _inputs()
     with pytest.raises(ValueError, match=r"depth_fill and mask must be \(B, 1, H, W\)"):
         net(rgb, fill[:, :, :10], mask)
+
+
+def test_width_multiplier_scales_channels_and_compute():
+    full = DepthCompletionNet(ModelConfig())
+    half = DepthCompletionNet(ModelConfig(width=0.5))
+    assert half.encoder.info.skip_channels == (5, 32, 32, 64, 128)
+    assert half.encoder.info.bottom_channels == 256
+    assert [lv.post[-2].num_features for lv in half.levels] == [128, 64, 32, 32, 16]
+    ratio = count_parameters(half) / count_parameters(full)
+    assert 0.2 < ratio < 0.3  # parameters (and FLOPs) fall about as width^2
+    rgb, fill, mask = _inputs()
+    torch.testing.assert_close(half(rgb, fill, mask), fill)  # zero head: the fill
+    with pytest.raises(ValueError, match="full-width"):
+        ModelConfig(width=0.5, encoder_weights="resnet18.pth")
+    with pytest.raises(ValueError, match="ResNet"):
+        ModelConfig(width=0.5, encoder="vgg16")
+
+
+def test_depth_input_is_centred_per_sample_and_in_centimetres():
+    net = DepthCompletionNet(ModelConfig(inputs=("depth", "mask")))
+    fill = torch.zeros(2, 1, 4, 4)
+    fill[0] = 1.0
+    fill[0, 0, 0, 0] = 1.03  # mean 1.001875 m
+    fill[1, 0, :2] = 2.0  # the other half is a hole (0)
+    mask = (fill > 0).float()
+    x, centre = net.input_tensor(torch.zeros(2, 3, 4, 4), fill, mask)
+    assert centre.flatten().tolist() == pytest.approx([1.001875, 2.0])
+    assert x[0, 0, 0, 0].item() == pytest.approx((1.03 - 1.001875) * 100, rel=1e-4)
+    assert (x[1, 0, 2:] == 0).all() and (x[1, 0, :2] == 0).all()
+    # the same shape seen from 1 m further gives the same input
+    x2, _ = net.input_tensor(torch.zeros(2, 3, 4, 4), fill + mask, mask)
+    torch.testing.assert_close(x2, x, atol=1e-3, rtol=0)
