@@ -1,8 +1,10 @@
-"""Camera rigs: views on a hemisphere around the table centre, D415 colour intrinsics."""
+"""Camera rigs: views on a hemisphere around the table centre or the parts, D415 colour
+intrinsics."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -12,7 +14,7 @@ from synth.scenes import ViewSpec, matrix4
 
 @dataclass(frozen=True)
 class RigConfig:
-    """Camera views on a hemisphere around the table centre, D415 colour intrinsics."""
+    """Camera views on a hemisphere around a look-at point, D415 colour intrinsics."""
 
     views: int = 4
     """Number of views, evenly spaced in azimuth (plus jitter)."""
@@ -23,15 +25,25 @@ class RigConfig:
     azimuth_jitter_deg: float = 10.0
     """Uniform jitter of each view's azimuth, +- degrees."""
     target_jitter_m: float = 0.03
-    """Uniform jitter of the look-at point on the table, +- metres."""
+    """Uniform jitter of the look-at point in x and y, +- metres."""
+    target: Literal["table", "parts"] = "table"
+    """The look-at point: ``table``, the table centre (0, 0, 0); ``parts``, the centroid of
+    the scene's parts (the mean of the centres of their mesh-frame bounding boxes, x, y and z:
+    the middle of a pile, not its base, so ``distance_m`` is measured from there; the table
+    centre in a scene without parts). The same quantities are drawn either way: ``parts``
+    moves the views of a (config, seed, index) and changes nothing else. Needs the capture
+    protocol off (its rig is fixed before the parts are posed)."""
     width: int = 320
     """Image width, pixels (the D415's 1280x720 colour camera, downscaled)."""
     height: int = 180
     """Image height, pixels."""
 
 
-def sample_views(rig: RigConfig, rng: np.random.Generator) -> tuple[ViewSpec, ...]:
-    """``rig.views`` views named ``view_00``... looking at the table centre (plus jitter)."""
+def sample_views(
+    rig: RigConfig, rng: np.random.Generator, centre: np.ndarray | None = None
+) -> tuple[ViewSpec, ...]:
+    """``rig.views`` views named ``view_00``... looking at ``centre`` (3,) world metres (None:
+    the table centre), plus jitter; what is drawn does not depend on ``centre``."""
     intr = D415_COLOR.resized(rig.width, rig.height)
     az0 = rng.uniform(0, 2 * np.pi)
     views = []
@@ -41,6 +53,8 @@ def sample_views(rig: RigConfig, rng: np.random.Generator) -> tuple[ViewSpec, ..
         el = np.deg2rad(rng.uniform(*rig.elevation_deg))
         dist = rng.uniform(*rig.distance_m)
         target = np.array([*rng.uniform(-1, 1, 2) * rig.target_jitter_m, 0.0])
+        if centre is not None:
+            target = target + np.asarray(centre, np.float64)
         direction = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
         views.append(
             ViewSpec(f"view_{i:02d}", intr, matrix4(look_at(target + dist * direction, target)))

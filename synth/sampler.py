@@ -4,7 +4,9 @@ Scene ``k`` of a batch with seed ``s`` draws from its own generator,
 ``np.random.default_rng(SeedSequence([s, k]))``, so a scene is the same whatever the worker
 count, shard or retry. The parts of a scene are drawn by :mod:`synth.placement`, their
 materials by :mod:`synth.materials`, the views by :mod:`synth.rigs` and the lights by
-:mod:`synth.lighting`, all from that one generator, in that order.
+:mod:`synth.lighting`, all from that one generator, in that order. The views look at the table
+centre, or with ``rig.target: parts`` at :func:`parts_centre` of the parts placed before them
+(what is drawn is the same either way).
 
 Quantities added later are drawn after the views, and only when the config asks for them:
 the table's texture (``textured`` tables, or ``textures.probability > 0``), the lighting level
@@ -119,6 +121,11 @@ class SceneConfig:
         lo, hi = self.parts.count
         if not 1 <= lo <= hi:
             raise ValueError(f"parts.count must be 1 <= min <= max, got {self.parts.count}")
+        if self.rig.target == "parts" and self.protocol.enabled:
+            raise ValueError(
+                "rig.target 'parts' needs protocol.enabled false: a capture group's rig is "
+                "fixed before its parts are posed (use rig.target 'table')"
+            )
 
 
 def scene_rng(seed: int, index: int) -> np.random.Generator:
@@ -129,6 +136,15 @@ def scene_rng(seed: int, index: int) -> np.random.Generator:
 def group_rng(seed: int, group: int) -> np.random.Generator:
     """The generator of capture-protocol group ``group`` in a batch with ``seed``."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(group), 7]))
+
+
+def parts_centre(objects: tuple[ObjectSpec, ...]) -> np.ndarray | None:
+    """(3,) mean of the centres of the parts' mesh-frame bounding boxes in the world, metres (a
+    part's mesh is centred on its bounding box: the mean of the poses' translations); None for
+    no parts."""
+    if not objects:
+        return None
+    return np.mean([np.asarray(o.T_world_obj)[:3, 3] for o in objects], axis=0)
 
 
 def _maybe_textured(
@@ -188,7 +204,8 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     )
     lights = sample_lights(cfg.lighting, rng)
     ambient = float(rng.uniform(*cfg.lighting.ambient))
-    views = sample_views(cfg.rig, rng)
+    centre = parts_centre(objects) if cfg.rig.target == "parts" else None
+    views = sample_views(cfg.rig, rng, centre)
     # Later additions, drawn only when asked for (see the module docstring).
     table = _maybe_textured(cfg, table_name, table, rng)
     level = sample_level(cfg.lighting, rng)
