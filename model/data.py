@@ -319,6 +319,9 @@ class DataConfig:
     """The datasets, each with its domain label and weights."""
     augment: AugmentConfig = field(default_factory=AugmentConfig)
     """Training transforms (validation frames are not augmented)."""
+    redegrade: bool = False
+    """Online re-degradation (:attr:`SourceConfig.redegrade`) for the datasets given as
+    ``--data`` (sources listed in ``sources`` say it themselves)."""
     workers: int = 0
     """DataLoader worker processes; 0 = load in the training process."""
     cache: bool = True

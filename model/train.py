@@ -343,7 +343,7 @@ def _sources(cfg: TrainConfig, data: str | Path | list | None) -> tuple[SourceCo
             "data sources are given both in the config (data.sources) and as --data: use one"
         )
     if paths:
-        return tuple(SourceConfig(path=str(p)) for p in paths)
+        return tuple(SourceConfig(path=str(p), redegrade=cfg.data.redegrade) for p in paths)
     if not cfg.data.sources:
         raise ValueError("no training data: pass --data DIR or set data.sources in the config")
     return cfg.data.sources

@@ -1,6 +1,7 @@
 # Ma & Karaman (ICRA 2018) preset: ResNet-18 encoder, up-projection decoder, no skips,
 # RGB + raw depth in (no fill, no mask), depth out, L1 (their best loss). Their optimiser: SGD,
 # lr 0.01, momentum 0.9, weight decay 1e-4, lr x0.2 every 5 epochs (here every 100 steps).
+# Absolute depth in metres (no per-sample centring) and the plain masked mean, as theirs.
 seed: 0
 log_every: 20
 checkpoint_every: 100
@@ -16,6 +17,8 @@ model:
   early_feedback: false
   rgb_head: false
   decoder_channels: [256, 128, 64, 32, 16]
-loss: {criterion: l1, w_pred: 1.0}
+  depth_unit_m: 1.0
+  depth_centre: false
+loss: {criterion: l1, w_pred: 1.0, hole_share: null}
 data:
   augment: {hflip: true, crop_hw: [128, 160]}

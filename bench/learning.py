@@ -1,0 +1,421 @@
+"""Learning curves: the network against every classical completer and Ma & Karaman, on the parts.
+
+    .venv/bin/python bench/learning.py --train DATA --heldout DATA [--minutes 5 10 20]
+        [--seeds 0 1 2] [--config configs/train/learning.yaml] [--out bench/results]
+
+Splits, each a frame-format dataset (written by ``synth render``, not made at train time):
+
+- ``scenes``: the ``val`` split of ``--train`` (held-out scenes of the training part families;
+  ``synth render`` assigns whole scenes to ``val``);
+- ``objects``: the ``val`` split of ``--heldout``, scenes of part families that are in no
+  training scene (``configs/synth/pile_heldout.yaml``, rendered with ``val_fraction=1.0``).
+
+Methods: the classical completers of :data:`model.evaluate.BASELINES` (``input`` is the
+measurement as it is; ``minutes`` 0), the network of ``--config`` and the Ma & Karaman preset
+(``--mk-config``), both trained on the ``train`` split of ``--train`` with the same data
+settings (those of ``--config``: source, online re-degradation, crops, loader workers,
+threads), the same batch size and the same wall-clock budget. Each (method, seed) is one run
+of ``max(--minutes)`` minutes whose learning-rate schedule restarts (cosine cycles, SGDR) so
+that each budget in ``--minutes`` ends a cycle; the network is scored at those steps, so the
+5- and 10-minute figures are fully decayed checkpoints, not snapshots at a high learning rate.
+The steps per budget come from a probe of ``--probe-steps`` steps of each method; the training
+minutes actually spent (evaluations excluded) are in each row's ``train_minutes``.
+
+Regions (:mod:`model.metrics`): ``holes``, ``parts``, ``parts_holes``, ``valid_input``; pooled
+MAE over the split's frames. Writes ``learning.json`` (a list of rows ``{"split", "region",
+"method", "minutes", "seed", "mae_mm", ...}``), ``learning.md`` (the table, mean and spread
+over seeds, and the goals of issue 1/5 checked at 10 minutes) and ``learning.png``. Run it
+alone: on 2 cores a second job changes the steps a minute buys.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from model.completers import fill_depth, get_completer  # noqa: E402
+from model.evaluate import BASELINES  # noqa: E402
+from model.metrics import MetricsAccumulator  # noqa: E402
+from model.plots import line_plot, save_rgb  # noqa: E402
+from model.train import TrainConfig, train  # noqa: E402
+from realdata.config import load_config, to_dict  # noqa: E402
+from realdata.frames import iter_frames, read_manifest  # noqa: E402
+
+REGIONS = ("parts_holes", "parts", "holes", "valid_input")
+NETWORK, MK = "network", "ma_karaman"
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+@dataclasses.dataclass
+class EvalFrame:
+    rgb: np.ndarray
+    raw: np.ndarray
+    gt: np.ndarray
+    instance: np.ndarray | None
+    domain: str
+    fills: dict = dataclasses.field(default_factory=dict)
+
+
+def load_split(root: Path) -> list[EvalFrame]:
+    """The ``val`` frames of ``root`` with their instance pass."""
+    has_instance = all("instance" in r.paths for r in read_manifest(root) if r.split == "val")
+    extras = ("instance",) if has_instance else ()
+    frames = [
+        EvalFrame(f.rgb, f.depth_raw, f.depth_gt, f.extras.get("instance"), f.record.domain)
+        for f in iter_frames(root, "val", extras=extras)
+    ]
+    if not frames:
+        raise SystemExit(f"{root}: no val frames")
+    return frames
+
+
+def score(frames: list[EvalFrame], predict) -> dict[str, float]:
+    """Pooled MAE in mm per region of ``predict(frame) -> (H, W) metres``."""
+    acc = MetricsAccumulator()
+    for f in frames:
+        acc.add(predict(f), f.raw, f.gt, domain=f.domain, instance=f.instance)
+    r = acc.result()["all"]
+    return {reg: r[reg]["pooled"]["MAE"] * 1000 for reg in REGIONS}
+
+
+def network_predictor(net: torch.nn.Module, fill: str, device: torch.device):
+    @torch.inference_mode()
+    def predict(f: EvalFrame) -> np.ndarray:
+        if fill not in f.fills:  # the input is fixed: fill once per frame
+            f.fills[fill] = fill_depth(fill, f.rgb, f.raw)
+        rgb = torch.from_numpy(f.rgb.transpose(2, 0, 1).copy()).float()[None] / 255
+        d = torch.from_numpy(f.fills[fill])[None, None]
+        m = torch.from_numpy((f.raw > 0).astype(np.float32))[None, None]
+        out = net(rgb.to(device), d.to(device), m.to(device))
+        return out[0, 0].float().cpu().numpy()
+
+    return predict
+
+
+def method_config(base: TrainConfig, mk: TrainConfig | None) -> TrainConfig:
+    """``mk``'s model, loss and optimiser with ``base``'s data, batch and machine settings."""
+    if mk is None:
+        return base
+    optim = dataclasses.replace(mk.optim, batch_size=base.optim.batch_size)
+    return dataclasses.replace(
+        base, model=mk.model, loss=mk.loss, optim=optim, eval=base.eval, seed=base.seed
+    )
+
+
+def probe(cfg: TrainConfig, data: list[str], steps: int, device: str) -> float:
+    """Seconds per training step over steps 3..``steps`` of a throw-away run."""
+    cfg = dataclasses.replace(
+        cfg,
+        optim=dataclasses.replace(
+            cfg.optim, steps=steps, schedule="constant", restart_at=(), warmup_steps=1
+        ),
+        tensorboard=False,
+        checkpoint_every=10**6,
+    )
+    times: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        train(cfg, data, Path(tmp) / "probe", device, hooks=[lambda s: times.append(time.time())])
+    gaps = np.diff(times[2:])
+    return float(np.median(gaps)) if len(gaps) else float("nan")
+
+
+def run_method(
+    name: str,
+    cfg: TrainConfig,
+    data: list[str],
+    minutes: list[float],
+    seed: int,
+    sec_per_step: float,
+    splits: dict[str, list[EvalFrame]],
+    out: Path,
+    device: str,
+) -> list[dict]:
+    ends = [max(cfg.optim.warmup_steps + 2, round(m * 60 / sec_per_step)) for m in minutes]
+    for i in range(1, len(ends)):
+        ends[i] = max(ends[i], ends[i - 1] + 2)
+    cfg = dataclasses.replace(
+        cfg,
+        seed=seed,
+        optim=dataclasses.replace(
+            cfg.optim, steps=ends[-1], schedule="restarts", restart_at=tuple(ends[:-1])
+        ),
+        tensorboard=False,
+    )
+    rows: list[dict] = []
+    clock = {"start": time.perf_counter(), "paused": 0.0}
+    dev = torch.device(device if device != "auto" else "cpu")
+
+    def hook(state) -> None:
+        if state.step not in ends:
+            return
+        t0 = time.perf_counter()
+        trained = (t0 - clock["start"] - clock["paused"]) / 60
+        net = state.net
+        was_training = net.training
+        net.eval()
+        budget = minutes[ends.index(state.step)]
+        for split, frames in splits.items():
+            res = score(frames, network_predictor(net, cfg.model.fill, dev))
+            for region, mae in res.items():
+                rows.append(
+                    {
+                        "split": split,
+                        "region": region,
+                        "method": name,
+                        "minutes": budget,
+                        "seed": seed,
+                        "mae_mm": mae,
+                        "train_minutes": round(trained, 2),
+                        "step": state.step,
+                    }
+                )
+        net.train(was_training)
+        print(
+            f"{name} seed {seed} {budget} min (step {state.step}, {trained:.1f} min trained): "
+            + ", ".join(
+                f"{r['split']}/{r['region']} {r['mae_mm']:.2f}"
+                for r in rows
+                if r["step"] == state.step and r["region"] in ("parts_holes", "holes")
+            ),
+            file=sys.stderr,
+            flush=True,
+        )
+        clock["paused"] += time.perf_counter() - t0
+
+    run_dir = out / f"{name}_seed{seed}"
+    shutil.rmtree(run_dir, ignore_errors=True)
+    train(cfg, data, run_dir, device, hooks=[hook])
+    return rows
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Mean (and spread) of the seeds per (split, region, method, minutes)."""
+    groups: dict[tuple, list[float]] = {}
+    for r in rows:
+        groups.setdefault((r["split"], r["region"], r["method"], r["minutes"]), []).append(
+            r["mae_mm"]
+        )
+    return {
+        k: (statistics.mean(v), (max(v) - min(v)) / 2 if len(v) > 1 else 0.0, len(v))
+        for k, v in groups.items()
+    }
+
+
+def goals(summary: dict, at: float) -> list[dict]:
+    """Issue 1/5's goals at ``at`` minutes, per split, on the means over seeds."""
+    out = []
+    for split in sorted({k[0] for k in summary}):
+
+        def mean(region, method, minutes, split=split):
+            return summary.get((split, region, method, minutes), (math.nan,))[0]
+
+        def check(goal, net, ref, met, split=split):
+            out.append(
+                {
+                    "split": split,
+                    "goal": goal,
+                    "network_mm": net,
+                    "reference_mm": ref,
+                    "ratio": net / ref if ref else math.nan,
+                    "met": bool(met),
+                }
+            )
+
+        for region, factor in (("parts_holes", 0.7), ("holes", 0.8)):
+            classical = {
+                m: v[0]
+                for (s, r, m, t), v in summary.items()
+                if s == split and r == region and t == 0 and m != "input"
+            }
+            best = min(classical, key=classical.get)
+            net = mean(region, NETWORK, at)
+            check(f"{region} <= {factor} x best classical (`{best}`)", net, classical[best],
+                  net <= factor * classical[best])  # fmt: skip
+        mk, net = mean("parts_holes", MK, at), mean("parts_holes", NETWORK, at)
+        if math.isfinite(mk):
+            check("parts_holes <= 0.5 x Ma & Karaman", net, mk, net <= 0.5 * mk)
+        vin, inp = mean("valid_input", NETWORK, at), mean("valid_input", "input", 0)
+        check("valid_input <= input + 0.05 mm", vin, inp, vin <= inp + 0.05)
+    return out
+
+
+def markdown(rows: list[dict], meta: dict) -> str:
+    summary = summarise(rows)
+    minutes = sorted({r["minutes"] for r in rows if r["minutes"] > 0})
+    lines = [
+        "# Learning curves on the parts",
+        "",
+        f"`{meta['command']}`",
+        "",
+        f"{meta['cpu']}, {meta['cores']} cores, torch {meta['torch']}, threads "
+        f"{meta['threads']}; load average before {meta['loadavg_before']}, after "
+        f"{meta['loadavg_after']} (run alone). Network: `{meta['config']}`; seconds per step "
+        f"from the probe: {meta['sec_per_step']}. Pooled MAE in mm, mean over seeds "
+        f"{meta['seeds']} (+- half the range); classical completers are deterministic.",
+        "",
+    ]
+    for split in sorted({r["split"] for r in rows}):
+        lines += [
+            f"## Split `{split}` ({meta['frames'][split]} frames)",
+            "",
+            "| method | minutes | " + " | ".join(REGIONS) + " |",
+            "|---|---:|" + "---:|" * len(REGIONS),
+        ]
+        methods = sorted(
+            {(r["method"], r["minutes"]) for r in rows if r["split"] == split},
+            key=lambda m: (m[1] > 0, m[0] != "input", m[0], m[1]),
+        )
+        for method, t in methods:
+            cells = []
+            for region in REGIONS:
+                m, spread, n = summary.get((split, region, method, t), (math.nan, 0, 0))
+                cells.append(f"{m:.2f}" + (f" +- {spread:.2f}" if n > 1 else ""))
+            lines.append(f"| {method} | {t:g} | " + " | ".join(cells) + " |")
+        lines.append("")
+    at = 10.0 if 10.0 in minutes else (minutes[-1] if minutes else 0)
+    lines += [
+        f"## Goals at {at:g} minutes",
+        "",
+        "| split | goal | network | reference | ratio | met |",
+    ]
+    lines.append("|---|---|---:|---:|---:|---|")
+    for g in goals(summary, at):
+        lines.append(
+            f"| {g['split']} | {g['goal']} | {g['network_mm']:.2f} | {g['reference_mm']:.2f} | "
+            f"{g['ratio']:.2f} | {'yes' if g['met'] else 'no'} |"
+        )
+    lines += ["", "![learning curves](learning.png)", ""]
+    return "\n".join(lines)
+
+
+def figure(rows: list[dict], out: Path) -> None:
+    series = {}
+    for split in sorted({r["split"] for r in rows}):
+        summary = summarise([r for r in rows if r["split"] == split])
+        for method in (NETWORK, MK):
+            pts = sorted(
+                (t, m[0])
+                for (s, reg, meth, t), m in summary.items()
+                if reg == "parts_holes" and meth == method and t > 0
+            )
+            if pts:
+                series[f"{split} {method}"] = ([p[0] for p in pts], [p[1] for p in pts])
+        classical = {
+            meth: m[0]
+            for (s, reg, meth, t), m in summary.items()
+            if reg == "parts_holes" and t == 0 and meth != "input"
+        }
+        if classical:
+            best = min(classical, key=classical.get)
+            xs = sorted({r["minutes"] for r in rows if r["minutes"] > 0}) or [0]
+            series[f"{split} {best}"] = ([0, max(xs)], [classical[best]] * 2)
+    img = line_plot(series, "MAE on part holes against training minutes", "minutes", "MAE (mm)")
+    save_rgb(out / "learning.png", img)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--train", required=True, type=Path)
+    ap.add_argument("--heldout", required=True, type=Path)
+    ap.add_argument("--config", default="configs/train/learning.yaml")
+    ap.add_argument("--mk-config", default="configs/train/ma_karaman.yaml")
+    ap.add_argument("--set", nargs="*", default=[], help="dotted overrides of --config")
+    ap.add_argument("--minutes", nargs="+", type=float, default=[5.0, 10.0, 20.0])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--methods", nargs="+", default=[NETWORK, MK])
+    ap.add_argument("--probe-steps", type=int, default=12)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
+    ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "learning")
+    args = ap.parse_args(argv)
+
+    base = load_config(TrainConfig, args.config, args.set)
+    if base.threads:
+        torch.set_num_threads(base.threads)
+    data = [str(args.train)]  # with the config's data.redegrade
+    meta = {
+        "command": "python bench/learning.py " + " ".join(argv or sys.argv[1:]),
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+        "config": args.config,
+        "seeds": args.seeds,
+        "loadavg_before": [round(x, 2) for x in os.getloadavg()],
+    }
+    splits = {"scenes": load_split(args.train), "objects": load_split(args.heldout)}
+    meta["frames"] = {k: len(v) for k, v in splits.items()}
+    rows: list[dict] = []
+    for split, frames in splits.items():
+        for name in BASELINES:
+            c = get_completer(name)
+            res = score(frames, lambda f, c=c: c.complete(f.rgb, f.raw, None))
+            rows += [
+                {
+                    "split": split,
+                    "region": reg,
+                    "method": name,
+                    "minutes": 0,
+                    "seed": 0,
+                    "mae_mm": v,
+                }  # fmt: skip
+                for reg, v in res.items()
+            ]
+        print(f"classical on {split}: done", file=sys.stderr, flush=True)
+    mk = load_config(TrainConfig, args.mk_config)
+    configs = {NETWORK: base, MK: method_config(base, mk)}
+    meta["sec_per_step"] = {}
+    for name in args.methods:
+        cfg = configs[name]
+        sps = probe(cfg, data, args.probe_steps, args.device)
+        meta["sec_per_step"][name] = round(sps, 3)
+        print(f"{name}: {sps:.2f} s/step", file=sys.stderr, flush=True)
+        for seed in args.seeds:
+            rows += run_method(
+                name, cfg, data, args.minutes, seed, sps, splits, args.runs, args.device
+            )
+            args.out.mkdir(parents=True, exist_ok=True)
+            (args.out / "learning.json").write_text(json.dumps(rows, indent=1))
+    meta["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "learning.json").write_text(json.dumps(rows, indent=1))
+    (args.out / "learning_meta.json").write_text(
+        json.dumps(
+            {**meta, "train_config": to_dict(base), "goals": goals(summarise(rows), 10.0)},
+            indent=1,
+            default=str,
+        )  # fmt: skip
+    )
+    (args.out / "learning.md").write_text(markdown(rows, meta))
+    figure(rows, args.out)
+    print((args.out / "learning.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
