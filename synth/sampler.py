@@ -48,7 +48,7 @@ from synth.materials import (
     sample_material,
     sample_texture,
 )
-from synth.parts import PART_FAMILIES
+from synth.parts import PART_FAMILIES, build_mesh
 from synth.placement import PartsConfig, draw_parts, place_parts, pose_parts
 from synth.rigs import RigConfig, sample_views
 from synth.scenes import MaterialSpec, MeshSpec, ObjectSpec, SceneSpec, TableSpec
@@ -121,6 +121,11 @@ class SceneConfig:
         lo, hi = self.parts.count
         if not 1 <= lo <= hi:
             raise ValueError(f"parts.count must be 1 <= min <= max, got {self.parts.count}")
+        if self.rig.min_range_m > 0 and self.protocol.enabled:
+            raise ValueError(
+                "rig.min_range_m needs protocol.enabled false: a capture group's rig is fixed "
+                "before its parts are posed"
+            )
         if self.rig.target == "parts" and self.protocol.enabled:
             raise ValueError(
                 "rig.target 'parts' needs protocol.enabled false: a capture group's rig is "
@@ -145,6 +150,19 @@ def parts_centre(objects: tuple[ObjectSpec, ...]) -> np.ndarray | None:
     if not objects:
         return None
     return np.mean([np.asarray(o.T_world_obj)[:3, 3] for o in objects], axis=0)
+
+
+def part_spheres(objects: tuple[ObjectSpec, ...]) -> list[tuple[np.ndarray, float]]:
+    """Bounding spheres of the parts in the world: (centre (3,), radius) in metres, about the
+    centre of each mesh's bounding box (its own frame's origin), radius half its diagonal."""
+    out = []
+    for o in objects:
+        mesh = build_mesh(o.mesh)
+        T = np.asarray(o.T_world_obj)
+        radius = 0.5 * float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
+        centre = T[:3, :3] @ mesh.bounds.mean(axis=0) + T[:3, 3]
+        out.append((centre, radius))
+    return out
 
 
 def _maybe_textured(
@@ -205,7 +223,8 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     lights = sample_lights(cfg.lighting, rng)
     ambient = float(rng.uniform(*cfg.lighting.ambient))
     centre = parts_centre(objects) if cfg.rig.target == "parts" else None
-    views = sample_views(cfg.rig, rng, centre)
+    spheres = part_spheres(objects) if cfg.rig.min_range_m > 0 else None
+    views = sample_views(cfg.rig, rng, centre, spheres)
     # Later additions, drawn only when asked for (see the module docstring).
     table = _maybe_textured(cfg, table_name, table, rng)
     level = sample_level(cfg.lighting, rng)

@@ -1,7 +1,9 @@
 # Framed on the parts: a heap of 20-30 industrial parts, mostly bare metal, at the table
-# centre, seen from 0.35-0.6 m looking down at it (4 views, a quarter of the D415's 1280x720
-# colour resolution), degraded by the parametric artifact model. Parts are a third of the valid
-# ground-truth pixels (mean 0.33, over 30% in just over half the frames; demo.yaml: 0.04), see
+# centre, seen from 0.3-0.5 m from its centroid looking down at it, each view backed off until
+# every part is at least 0.33 m away (beyond the D415's 0.3 m minimum range: without that, 17%
+# of the part holes were the heap's top too near to measure, and 69% of the fills' error), 4
+# views at a quarter of the D415's 1280x720 colour resolution, degraded by the parametric
+# artifact model. Parts are about 30% of the valid ground-truth pixels (demo.yaml: 4%), see
 # bench/results/framing.md. Keys are those of synth.render.SynthConfig.
 #
 # Training families: 12 of the 16 industrial ones. Held out for evaluation on unseen objects
@@ -31,9 +33,10 @@ scene:
   rig:
     views: 4
     target: parts               # look at the heap's centroid, not at the table centre below it
-    distance_m: [0.35, 0.6]     # from that centroid: the heap's top stays beyond the D415's 0.3 m
+    distance_m: [0.3, 0.5]      # from that centroid, then backed off by min_range_m: 0.4-0.6 m
     elevation_deg: [50.0, 80.0]
     target_jitter_m: 0.01
+    min_range_m: 0.33          # each view backs off until every part is 0.33 m away or more
     width: 320
     height: 180
   lighting:

@@ -3,8 +3,8 @@
 # training families: l_bracket, hex_nut, washer, flange, shaft, u_bracket, keyed_shaft,
 # pipe_elbow, channel, hole_plate, hinge, hex_key). Everything but name and parts.families is
 # pile.yaml's; keep the two in step (tests/synth/test_framing.py checks it). These parts are
-# smaller on average (hex bolts most of all), so they cover less of the view: mean 0.27 of the
-# valid pixels against pile.yaml's 0.33 (bench/results/framing.md). Render with another --seed
+# smaller on average (hex bolts most of all), so they cover less of the view than pile.yaml's
+# (bench/results/framing.md). Render with another --seed
 # than the training batch: the table is drawn first, so the same seed repeats the tables.
 # Keys are those of synth.render.SynthConfig.
 name: pile_heldout
@@ -29,9 +29,10 @@ scene:
   rig:
     views: 4
     target: parts               # look at the heap's centroid, not at the table centre below it
-    distance_m: [0.35, 0.6]     # from that centroid: the heap's top stays beyond the D415's 0.3 m
+    distance_m: [0.3, 0.5]      # from that centroid, then backed off by min_range_m: 0.4-0.6 m
     elevation_deg: [50.0, 80.0]
     target_jitter_m: 0.01
+    min_range_m: 0.33          # each view backs off until every part is 0.33 m away or more
     width: 320
     height: 180
   lighting:

@@ -17,7 +17,7 @@ from synth.parts import PART_FAMILIES, build_mesh
 from synth.placement import PartsConfig
 from synth.render import SynthConfig
 from synth.rigs import RigConfig
-from synth.sampler import SceneConfig, parts_centre, sample_scene
+from synth.sampler import SceneConfig, part_spheres, parts_centre, sample_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 PILE = ROOT / "configs" / "synth" / "pile.yaml"
@@ -78,7 +78,10 @@ def test_pile_scenes_have_their_part_count_and_views_aimed_at_the_heap():
             offset = centre - T[:3, 3]
             dist = np.linalg.norm(offset)
             jitter = np.sqrt(2) * cfg.rig.target_jitter_m
-            assert cfg.rig.distance_m[0] - jitter <= dist <= cfg.rig.distance_m[1] + jitter
+            assert cfg.rig.distance_m[0] - jitter <= dist <= 1.0  # backed off, never nearer
+            # every part's bounding sphere clears the minimum range (sensor's 0.3 m)
+            for c, r in part_spheres(spec.objects):
+                assert np.linalg.norm(T[:3, 3] - c) - r >= cfg.rig.min_range_m - 1e-6
             assert T[2, 3] > max(tops)  # above the whole heap
             # The centroid is on the optical axis, up to the look-at jitter.
             assert np.degrees(np.arccos(offset @ T[:3, 2] / dist)) < 5.0
@@ -104,3 +107,22 @@ def test_synth_render_of_the_pile_preset_is_mostly_parts(tmp_path):
     # bench/results/framing.md measures the preset over many scenes at 320x180; this scene's
     # four views average about 0.4 there.
     assert np.mean(shares) >= 0.3 and min(shares) > 0.15, shares
+
+
+def test_min_range_moves_only_the_distance_of_views_that_come_too_near():
+    from synth.rigs import clear_distance
+
+    target, up = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    sphere = [(np.array([0.0, 0.0, 0.1]), 0.05)]  # top at 0.15 m
+    assert clear_distance(target, up, 0.6, sphere, 0.33) == 0.6  # already clear
+    d = clear_distance(target, up, 0.3, sphere, 0.33)
+    assert d == pytest.approx(0.1 + 0.05 + 0.33, abs=1e-5)
+    cfg = load_config(SynthConfig, PILE).scene
+    off = dataclasses.replace(cfg, rig=dataclasses.replace(cfg.rig, min_range_m=0.0))
+    a, b = sample_scene(cfg, 0, 0), sample_scene(off, 0, 0)
+    assert a.objects == b.objects and a.lights == b.lights
+    for va, vb in zip(a.views, b.views, strict=True):
+        Ta, Tb = np.asarray(va.T_world_cam), np.asarray(vb.T_world_cam)
+        np.testing.assert_allclose(Ta[:3, :3], Tb[:3, :3], atol=1e-9)  # same line of sight
+        centre = parts_centre(a.objects)
+        assert np.linalg.norm(Ta[:3, 3] - centre) >= np.linalg.norm(Tb[:3, 3] - centre) - 1e-9
