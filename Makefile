@@ -27,11 +27,12 @@ $(STAMP): pyproject.toml Makefile
 	$(BIN)/pip install -q -e '.[bag]' || echo "pyrealsense2 did not install: realdata import --layout bag is disabled"
 	touch $(STAMP)
 
-# The main job on the embedded default: render, degrade, train, evaluate -> runs/demo/report.md.
-# Each step resumes: a rerun skips finished scenes and continues training from its checkpoint.
-DEMO_SCENES ?= 40
+# The main job on the embedded default: render heaps of metal parts, train (with online
+# re-degradation), evaluate -> runs/demo/report.md. Each step resumes: a rerun skips finished
+# scenes and continues training from its checkpoint.
+DEMO_SCENES ?= 30
 demo: $(STAMP)
-	$(BIN)/synth render --config configs/synth/demo.yaml --out runs/demo/data --scenes $(DEMO_SCENES) --seed 0 --workers 2
+	$(BIN)/synth render --config configs/synth/pile.yaml --out runs/demo/data --scenes $(DEMO_SCENES) --seed 0 --workers 2
 	$(BIN)/model train --config configs/train/demo.yaml --data runs/demo/data --out runs/demo/train
 	$(BIN)/model evaluate --checkpoint runs/demo/train/checkpoints/last.pt --data runs/demo/data --split val --out runs/demo
 

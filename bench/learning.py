@@ -15,11 +15,13 @@ measurement as it is; ``minutes`` 0), the network of ``--config`` and the Ma & K
 (``--mk-config``), both trained on the ``train`` split of ``--train`` with the same data
 settings (those of ``--config``: source, online re-degradation, crops, loader workers,
 threads), the same batch size and the same wall-clock budget. Each (method, seed) is one run
-of ``max(--minutes)`` minutes whose learning-rate schedule restarts (cosine cycles, SGDR) so
-that each budget in ``--minutes`` ends a cycle; the network is scored at those steps, so the
-5- and 10-minute figures are fully decayed checkpoints, not snapshots at a high learning rate.
-The steps per budget come from a probe of ``--probe-steps`` steps of each method; the training
-minutes actually spent (evaluations excluded) are in each row's ``train_minutes``.
+of ``max(--minutes)`` minutes whose learning rate follows cosine cycles ending at
+``--cycles`` minutes (warm restarts, SGDR; default 10 and 20), so the 10- and 20-minute
+figures are fully decayed checkpoints of a schedule made for that budget, from scratch for 10;
+a budget inside a cycle (5 minutes) is a snapshot at a learning rate not yet decayed
+(``cycle_end`` false in its rows). The steps per budget come from a probe of
+``--probe-steps`` steps of each method; the training minutes actually spent (evaluations
+excluded) are in each row's ``train_minutes``.
 
 Regions (:mod:`model.metrics`): ``holes``, ``parts``, ``parts_holes``, ``valid_input``; pooled
 MAE over the split's frames. Writes ``learning.json`` (a list of rows ``{"split", "region",
@@ -149,20 +151,27 @@ def run_method(
     cfg: TrainConfig,
     data: list[str],
     minutes: list[float],
+    cycles: list[float],
     seed: int,
     sec_per_step: float,
     splits: dict[str, list[EvalFrame]],
     out: Path,
     device: str,
 ) -> list[dict]:
-    ends = [max(cfg.optim.warmup_steps + 2, round(m * 60 / sec_per_step)) for m in minutes]
-    for i in range(1, len(ends)):
-        ends[i] = max(ends[i], ends[i - 1] + 2)
+    def step_at(m: float) -> int:
+        return max(cfg.optim.warmup_steps + 2, round(m * 60 / sec_per_step))
+
+    cycles = [c for c in cycles if c <= max(minutes)] or [max(minutes)]
+    cycle_ends = sorted({step_at(c) for c in cycles})
+    ends = [step_at(m) for m in minutes]
     cfg = dataclasses.replace(
         cfg,
         seed=seed,
         optim=dataclasses.replace(
-            cfg.optim, steps=ends[-1], schedule="restarts", restart_at=tuple(ends[:-1])
+            cfg.optim,
+            steps=max(cycle_ends[-1], max(ends)),
+            schedule="restarts" if len(cycle_ends) > 1 else "cosine",
+            restart_at=tuple(cycle_ends[:-1]),
         ),
         tensorboard=False,
     )
@@ -192,6 +201,7 @@ def run_method(
                         "mae_mm": mae,
                         "train_minutes": round(trained, 2),
                         "step": state.step,
+                        "cycle_end": state.step in cycle_ends,
                     }
                 )
         net.train(was_training)
@@ -346,6 +356,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mk-config", default="configs/train/ma_karaman.yaml")
     ap.add_argument("--set", nargs="*", default=[], help="dotted overrides of --config")
     ap.add_argument("--minutes", nargs="+", type=float, default=[5.0, 10.0, 20.0])
+    ap.add_argument(
+        "--cycles",
+        nargs="+",
+        type=float,
+        default=[10.0, 20.0],
+        help="minutes at which a cosine cycle of the learning rate ends (then restarts)",
+    )
+    ap.add_argument(
+        "--mk-minutes", nargs="*", type=float, default=[], help="Ma & Karaman's budgets"
+    )
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--methods", nargs="+", default=[NETWORK, MK])
     ap.add_argument("--probe-steps", type=int, default=12)
@@ -396,8 +416,9 @@ def main(argv: list[str] | None = None) -> int:
         meta["sec_per_step"][name] = round(sps, 3)
         print(f"{name}: {sps:.2f} s/step", file=sys.stderr, flush=True)
         for seed in args.seeds:
+            minutes = args.mk_minutes if name == MK and args.mk_minutes else args.minutes
             rows += run_method(
-                name, cfg, data, args.minutes, seed, sps, splits, args.runs, args.device
+                name, cfg, data, minutes, args.cycles, seed, sps, splits, args.runs, args.device
             )
             args.out.mkdir(parents=True, exist_ok=True)
             (args.out / "learning.json").write_text(json.dumps(rows, indent=1))

@@ -4,11 +4,16 @@
 # - model: ResNet-18 encoder at width 0.5 (about a quarter of the full network's compute),
 #   U-Net skips, bilinear decoder, residual over the joint-bilateral fill, depth centred per
 #   sample and in centimetres, validity mask in.
-# - loss: Huber with a 2 mm threshold; holes carry 70% of the prediction term whatever their
+# - loss: Huber with a 2 mm threshold; holes carry 80% of the prediction term whatever their
 #   pixel count, part pixels weigh 2x.
 # - data: online re-degradation (a fresh parametric draw per sample), 128x160 crops, one loader
 #   worker next to one torch thread.
 # - eval: the best checkpoint is the one with the lowest MAE on the parts' holes.
+# Chosen from measured curves (bench/learning.py, seed 0, AMD EPYC 2 cores): ResNet-18 at full
+# width takes ~3.5x as long a step (1.2 against 0.34 s, network alone) and got too few steps
+# in 10 minutes; at width 0.5, lr 2e-3 / holes 70% gave 8.74 mm on held-out-scene part holes
+# at 10 minutes (799 steps), lr 3e-3 / holes 80% 8.65 mm (934 steps): the difference is within
+# what the step count explains.
 seed: 0
 log_every: 50
 checkpoint_every: 200
@@ -25,10 +30,10 @@ model:
 optim:
   steps: 1000
   batch_size: 8
-  lr: 0.002
+  lr: 0.003
   weight_decay: 0.0001
   warmup_steps: 20
-loss: {criterion: huber, huber_delta_m: 0.002, hole_share: 0.7, part_weight: 2.0}
+loss: {criterion: huber, huber_delta_m: 0.002, hole_share: 0.8, part_weight: 2.0}
 data:
   redegrade: true
   workers: 1
