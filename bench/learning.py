@@ -372,6 +372,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "learning")
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the rows of an earlier (interrupted) run in --out/learning.json: skip the "
+        "classical scoring and every (method, seed) whose budgets are all there",
+    )
+    ap.add_argument(
+        "--sec-per-step",
+        nargs="*",
+        default=[],
+        metavar="METHOD=SECONDS",
+        help="use these step times instead of a probe (e.g. the earlier run's, on --resume)",
+    )
     args = ap.parse_args(argv)
 
     base = load_config(TrainConfig, args.config, args.set)
@@ -391,8 +404,14 @@ def main(argv: list[str] | None = None) -> int:
     splits = {"scenes": load_split(args.train), "objects": load_split(args.heldout)}
     meta["frames"] = {k: len(v) for k, v in splits.items()}
     rows: list[dict] = []
+    if args.resume and (args.out / "learning.json").is_file():
+        rows = json.loads((args.out / "learning.json").read_text())
+        print(f"resume: {len(rows)} rows from {args.out / 'learning.json'}", file=sys.stderr)
+    have_classical = {(r["split"], r["method"]) for r in rows if r["minutes"] == 0}
     for split, frames in splits.items():
         for name in BASELINES:
+            if (split, name) in have_classical:
+                continue
             c = get_completer(name)
             res = score(frames, lambda f, c=c: c.complete(f.rgb, f.raw, None))
             rows += [
@@ -409,14 +428,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"classical on {split}: done", file=sys.stderr, flush=True)
     mk = load_config(TrainConfig, args.mk_config)
     configs = {NETWORK: base, MK: method_config(base, mk)}
+    given = {k: float(v) for k, v in (item.split("=", 1) for item in args.sec_per_step)}
     meta["sec_per_step"] = {}
     for name in args.methods:
         cfg = configs[name]
-        sps = probe(cfg, data, args.probe_steps, args.device)
+        sps = given[name] if name in given else probe(cfg, data, args.probe_steps, args.device)
         meta["sec_per_step"][name] = round(sps, 3)
         print(f"{name}: {sps:.2f} s/step", file=sys.stderr, flush=True)
         for seed in args.seeds:
             minutes = args.mk_minutes if name == MK and args.mk_minutes else args.minutes
+            mine = [r for r in rows if r["method"] == name and r["seed"] == seed]
+            done = {(r["split"], r["minutes"]) for r in mine}
+            if all((s, m) in done for s in splits for m in minutes):
+                print(f"{name} seed {seed}: kept from the earlier run", file=sys.stderr)
+                continue
+            rows = [r for r in rows if not (r["method"] == name and r["seed"] == seed)]
             rows += run_method(
                 name, cfg, data, minutes, args.cycles, seed, sps, splits, args.runs, args.device
             )

@@ -585,6 +585,7 @@ class _Evaluator:
         self.weights = {}
         self.grid = None
         self.fill_result: dict | None = None
+        self.region = cfg.eval.region
         if self.data is not None:
             self.weights = self.data.domain_weights("val_weight")
             per_domain: dict[str, list[int]] = {}
@@ -593,6 +594,15 @@ class _Evaluator:
             k = cfg.eval.max_frames
             self.indices = sorted(i for idx in per_domain.values() for i in (idx[:k] if k else idx))
             self.fill_result = self._score(lambda b: b["fill"])
+            if not math.isfinite(self.fill_result["score"]) and self.region != "holes":
+                print(
+                    f"warning: eval.region {self.region!r} is empty on the val frames (no "
+                    "pixel of it in any of them: no parts in the ground truth?); the best "
+                    "checkpoint is chosen on 'holes' instead",
+                    file=sys.stderr,
+                )
+                self.region = "holes"
+                self.fill_result = self._score(lambda b: b["fill"])
 
     @torch.no_grad()
     def run(self, net: torch.nn.Module) -> dict:
@@ -618,7 +628,7 @@ class _Evaluator:
             if first is None:
                 first = (s, pred)
         r = acc.result()
-        region = self.cfg.eval.region
+        region = self.region
         domains = {
             g.split(":", 1)[1]: {
                 "MAE": r[g][region]["pooled"]["MAE"],
@@ -635,6 +645,7 @@ class _Evaluator:
             self.grid = _sample_grid(*first) if first is not None else None
         return {
             "score": num / den if den else float("nan"),
+            "region": region,
             "holes_MAE": r["all"]["holes"]["pooled"]["MAE"],
             "parts_holes_MAE": r["all"]["parts_holes"]["pooled"]["MAE"],
             "domains": domains,

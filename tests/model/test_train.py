@@ -152,3 +152,24 @@ def test_early_stopping_stops_after_patience_evaluations(toy_dataset, tmp_path):
     )
     summary = train(cfg, toy_dataset, tmp_path / "run", device="cpu")
     assert summary["early_stopped"] and summary["step"] == 3
+
+
+def test_parts_region_without_parts_falls_back_to_holes_with_a_warning(
+    toy_dataset, tmp_path, capsys
+):
+    from model.network import ModelConfig
+    from model.train import EvalConfig
+
+    # the toy frames have no instance pass: parts_holes is empty, so no score would ever be
+    # finite and no best checkpoint written
+    cfg = TrainConfig(
+        model=ModelConfig(width=0.25),
+        optim=OptimConfig(steps=2, batch_size=2, lr=1e-3, warmup_steps=1),
+        eval=EvalConfig(every=1, max_frames=1, region="parts_holes"),
+        tensorboard=False,
+    )
+    train(cfg, toy_dataset, tmp_path / "run", device="cpu")
+    assert "eval.region 'parts_holes' is empty" in capsys.readouterr().err
+    evals = read_log(tmp_path / "run", "eval.jsonl")
+    assert all(e["region"] == "holes" and np.isfinite(e["score"]) for e in evals)
+    assert (tmp_path / "run" / "checkpoints" / "best.pt").is_file()
