@@ -344,7 +344,9 @@ def figure(rows: list[dict], out: Path) -> None:
             best = min(classical, key=classical.get)
             xs = sorted({r["minutes"] for r in rows if r["minutes"] > 0}) or [0]
             series[f"{split} {best}"] = ([0, max(xs)], [classical[best]] * 2)
-    img = line_plot(series, "MAE on part holes against training minutes", "minutes", "MAE (mm)")
+    img = line_plot(
+        series, "MAE on part holes against training minutes", "minutes", "MAE (mm, log)", log_y=True
+    )
     save_rgb(out / "learning.png", img)
 
 
