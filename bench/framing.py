@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -36,6 +35,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.machine import cpu_model  # noqa: E402
 from realdata.config import load_config, to_dict  # noqa: E402
 from realdata.frames import load_frame, read_manifest  # noqa: E402
 from synth.materials import MATERIAL_PRESETS, TABLE_PRESETS  # noqa: E402
@@ -46,17 +46,6 @@ from synth.sampler import sample_scene  # noqa: E402
 TARGET_SHARE = 0.3
 """The share of valid pixels that parts should cover, on average and in most frames."""
 MATERIAL_NAMES = {p.material_id: name for name, p in {**MATERIAL_PRESETS, **TABLE_PRESETS}.items()}
-
-
-def cpu_model() -> str:
-    """The ``model name`` of /proc/cpuinfo (platform's processor elsewhere)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def heap_height_m(spec) -> float:

@@ -44,6 +44,7 @@ from torch.utils.flop_counter import FlopCounterMode
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.machine import cpu_model  # noqa: E402
 from model.completers import COMPLETERS, get_completer  # noqa: E402
 from model.inference import NetworkCompleter  # noqa: E402
 from model.network import MA_KARAMAN, DepthCompletionNet, ModelConfig  # noqa: E402
@@ -151,7 +152,7 @@ def run(args) -> dict:
         "dtype": str(dtype),
         "threads": torch.get_num_threads(),
         "cpus": os.cpu_count(),
-        "cpu": _cpu_name(),
+        "cpu": cpu_model(),
         "loadavg_before": os.getloadavg(),
         "matmul_gflops": gflops,
         "networks": {},
@@ -193,16 +194,6 @@ def run(args) -> dict:
             result["completers"][f"{name} @ {hw[1]}x{hw[0]}"] = {"ms": ms}
     result["loadavg_after"] = os.getloadavg()
     return result
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown"
 
 
 def table(r: dict) -> str:

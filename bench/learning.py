@@ -37,7 +37,6 @@ import dataclasses
 import json
 import math
 import os
-import platform
 import shutil
 import statistics
 import sys
@@ -51,6 +50,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.machine import cpu_model  # noqa: E402
 from model.completers import fill_depth, get_completer  # noqa: E402
 from model.evaluate import BASELINES  # noqa: E402
 from model.metrics import MetricsAccumulator  # noqa: E402
@@ -61,16 +61,6 @@ from realdata.frames import iter_frames, read_manifest  # noqa: E402
 
 REGIONS = ("parts_holes", "parts", "holes", "valid_input")
 NETWORK, MK = "network", "ma_karaman"
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 @dataclasses.dataclass
