@@ -20,7 +20,8 @@
    (bfloat16 autocast on the device), ``bf16_channels_last``.
 
 Goal: the loader at least 2x faster than the step, so training never waits for data. Without
-``--data`` a toy dataset is made in a temporary folder. Writes ``train.json`` / ``train.md``.
+``--data`` a toy dataset is made in a temporary folder. Writes ``<--name>.json`` / ``.md``
+(``_cuda`` added on a GPU).
 """
 
 from __future__ import annotations

@@ -593,7 +593,8 @@ class _Evaluator:
                 per_domain.setdefault(dom, []).append(i)
             k = cfg.eval.max_frames
             self.indices = sorted(i for idx in per_domain.values() for i in (idx[:k] if k else idx))
-            self.fill_result = self._score(lambda b: b["fill"])
+            fill_metrics = self._metrics(lambda b: b["fill"])
+            self.fill_result = self._summary(fill_metrics)
             if not math.isfinite(self.fill_result["score"]) and self.region != "holes":
                 print(
                     f"warning: eval.region {self.region!r} is empty on the val frames (no "
@@ -602,18 +603,21 @@ class _Evaluator:
                     file=sys.stderr,
                 )
                 self.region = "holes"
-                self.fill_result = self._score(lambda b: b["fill"])
+                self.fill_result = self._summary(fill_metrics)
 
     @torch.no_grad()
     def run(self, net: torch.nn.Module) -> dict:
         if self.data is None:
             return {"score": float("nan"), "domains": {}, "frames": 0}
         net.eval()
-        result = self._score(lambda b: net(b["rgb"], b["fill"], b["mask"]), grid=True)
+        result = self._summary(
+            self._metrics(lambda b: net(b["rgb"], b["fill"], b["mask"]), grid=True)
+        )
         result["fill"] = {k: self.fill_result[k] for k in ("score", "holes_MAE", "parts_holes_MAE")}
         return result
 
-    def _score(self, predict, grid: bool = False) -> dict:
+    def _metrics(self, predict, grid: bool = False) -> dict:
+        """One pass over the val frames: ``MetricsAccumulator.result()`` of ``predict``."""
         from model.metrics import MetricsAccumulator
 
         acc = MetricsAccumulator()
@@ -627,7 +631,13 @@ class _Evaluator:
             acc.add(pred, raw, gt, domain=self.data.domains[i], instance=parts)
             if first is None:
                 first = (s, pred)
-        r = acc.result()
+        if grid:
+            self.grid = _sample_grid(*first) if first is not None else None
+        return acc.result()
+
+    def _summary(self, r: dict) -> dict:
+        """The score (weighted pooled MAE over domains in ``self.region``) and the per-domain
+        figures of one pass's metrics."""
         region = self.region
         domains = {
             g.split(":", 1)[1]: {
@@ -641,8 +651,6 @@ class _Evaluator:
         }
         num = sum(self.weights.get(k, 0.0) * m["MAE"] for k, m in domains.items())
         den = sum(self.weights.get(k, 0.0) for k in domains if np.isfinite(domains[k]["MAE"]))
-        if grid:
-            self.grid = _sample_grid(*first) if first is not None else None
         return {
             "score": num / den if den else float("nan"),
             "region": region,
