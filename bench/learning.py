@@ -120,7 +120,11 @@ def method_config(base: TrainConfig, mk: TrainConfig | None) -> TrainConfig:
 
 
 def probe(cfg: TrainConfig, data: list[str], steps: int, device: str) -> float:
-    """Seconds per training step over steps 3..``steps`` of a throw-away run."""
+    """Mean seconds per training step over the second half of a throw-away run of ``steps``
+    steps: the first half covers the loader's first pass, where each worker computes and
+    caches every frame's geometry for re-degradation once (a shorter probe read 0.45 s for
+    steps that took 0.47-0.53 s over 10 minutes); the mean, not the median, as slow steps
+    count in a budget too."""
     cfg = dataclasses.replace(
         cfg,
         optim=dataclasses.replace(
@@ -132,8 +136,8 @@ def probe(cfg: TrainConfig, data: list[str], steps: int, device: str) -> float:
     times: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         train(cfg, data, Path(tmp) / "probe", device, hooks=[lambda s: times.append(time.time())])
-    gaps = np.diff(times[2:])
-    return float(np.median(gaps)) if len(gaps) else float("nan")
+    gaps = np.diff(times[len(times) // 2 :])
+    return float(np.mean(gaps)) if len(gaps) else float("nan")
 
 
 def run_method(
@@ -279,6 +283,20 @@ def markdown(rows: list[dict], meta: dict) -> str:
         f"{meta['seeds']} (+- half the range); classical completers are deterministic.",
         "",
     ]
+    spent: dict[tuple[str, float], list[float]] = {}
+    for r in rows:
+        if r["minutes"] > 0 and "train_minutes" in r and r["region"] == REGIONS[0]:
+            spent.setdefault((r["method"], r["minutes"]), []).append(r["train_minutes"])
+    if spent:
+        lines += [
+            "Training minutes actually spent per budget (evaluations excluded; min-max over "
+            "runs and splits): "
+            + "; ".join(
+                f"{m} {t:g}: {min(v):.2f}-{max(v):.2f}" for (m, t), v in sorted(spent.items())
+            )
+            + ".",
+            "",
+        ]
     for split in sorted({r["split"] for r in rows}):
         lines += [
             f"## Split `{split}` ({meta['frames'][split]} frames)",
@@ -342,8 +360,8 @@ def figure(rows: list[dict], out: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--train", required=True, type=Path)
-    ap.add_argument("--heldout", required=True, type=Path)
+    ap.add_argument("--train", type=Path, help="the training dataset (its val split: scenes)")
+    ap.add_argument("--heldout", type=Path, help="the held-out-objects dataset")
     ap.add_argument("--config", default="configs/train/learning.yaml")
     ap.add_argument("--mk-config", default="configs/train/ma_karaman.yaml")
     ap.add_argument("--set", nargs="*", default=[], help="dotted overrides of --config")
@@ -360,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--methods", nargs="+", default=[NETWORK, MK])
-    ap.add_argument("--probe-steps", type=int, default=12)
+    ap.add_argument("--probe-steps", type=int, default=60)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "learning")
@@ -377,8 +395,23 @@ def main(argv: list[str] | None = None) -> int:
         metavar="METHOD=SECONDS",
         help="use these step times instead of a probe (e.g. the earlier run's, on --resume)",
     )
+    ap.add_argument(
+        "--report",
+        action="store_true",
+        help="train and score nothing: rewrite learning.md and learning.png from --out's "
+        "learning.json and learning_meta.json (--train and --heldout are then not read)",
+    )
     args = ap.parse_args(argv)
 
+    if args.report:
+        rows = json.loads((args.out / "learning.json").read_text())
+        meta = json.loads((args.out / "learning_meta.json").read_text())
+        (args.out / "learning.md").write_text(markdown(rows, meta))
+        figure(rows, args.out)
+        print((args.out / "learning.md").read_text())
+        return 0
+    if args.train is None or args.heldout is None:
+        ap.error("--train and --heldout are required (unless --report)")
     base = load_config(TrainConfig, args.config, args.set)
     if base.threads:
         torch.set_num_threads(base.threads)

@@ -297,6 +297,12 @@ class AugmentConfig:
     color_jitter: float = 0.0
     """Amplitude a in [0, 1) of random brightness, contrast and saturation factors, each
     uniform in [1 - a, 1 + a]; RGB only."""
+    focus_part_holes: float = 0.0
+    """Probability in [0, 1] that the crop window is centred (within the frame) on a random
+    pixel of the parts' holes (``parts`` > 0 and no raw depth) instead of placed uniformly; a
+    sample without part holes or without a ``parts`` label always gets a uniform window. Part
+    holes are a few percent of a frame's pixels: focused windows put more of them, and more
+    distinct ones, in each batch."""
 
     def __post_init__(self) -> None:
         ch, cw = self.crop_hw
@@ -309,6 +315,8 @@ class AugmentConfig:
             )
         if not 0.0 <= self.color_jitter < 1.0:
             raise ValueError(f"color_jitter must be in [0, 1), got {self.color_jitter}")
+        if not 0.0 <= self.focus_part_holes <= 1.0:
+            raise ValueError(f"focus_part_holes must be in [0, 1], got {self.focus_part_holes}")
 
 
 @dataclass(frozen=True)
@@ -426,7 +434,8 @@ def augment_sample(
     """A randomly transformed copy of a sample (see :class:`AugmentConfig`); the input is not
     modified, ``domain_id`` and other extra keys are dropped; ``parts`` is moved like the depth
     maps but not divided by the scale. The scale, flip and jitter factors
-    are drawn first whatever ``cfg`` enables, then the crop offset, so the result depends only
+    are drawn first whatever ``cfg`` enables, then the crop offset (then, with
+    ``focus_part_holes``, the choice to focus and the pixel), so the result depends only
     on the sample, ``cfg`` and the generator's state.
 
     >>> out = augment_sample(sample, AugmentConfig(crop_hw=(64, 96)), np.random.default_rng(0))
@@ -457,6 +466,12 @@ def augment_sample(
         # the crop) place the frame inside a zero border.
         y = int(rng.integers(min(0, h - ch), max(0, h - ch) + 1))
         x = int(rng.integers(min(0, w - cw), max(0, w - cw) + 1))
+        if cfg.focus_part_holes > 0 and rng.random() < cfg.focus_part_holes and labels:
+            ys, xs = np.nonzero((labels["parts"] > 0) & (depths["depth_raw"] <= 0))
+            if len(ys):
+                k = int(rng.integers(len(ys)))
+                y = int(np.clip(ys[k] - ch // 2, min(0, h - ch), max(0, h - ch)))
+                x = int(np.clip(xs[k] - cw // 2, min(0, w - cw), max(0, w - cw)))
         rgb = _window(rgb, y, x, ch, cw)
         depths = {k: _window(d, y, x, ch, cw) for k, d in depths.items()}
         labels = {k: _window(d, y, x, ch, cw) for k, d in labels.items()}

@@ -36,7 +36,7 @@ from model.train import TrainConfig, load_checkpoint, read_log, resolve_device, 
 from realdata import __version__
 from realdata.config import load_config, to_dict
 
-BASELINES = {"incremental": "unet", "decremental": "full"}
+BASELINES = {"incremental": "unet", "decremental": "full", "network": "full"}
 """The baseline experiment of each ablation set, by the set's folder name."""
 
 _TAIL = 0.1
@@ -86,11 +86,13 @@ def summarize_run(run_dir: str | Path) -> dict:
     """A run folder's numbers, in metres: training MAE and the best and last validation.
 
     Returns ``{step, train_mae, train_criterion, val_score, best_step, last_score, domains,
-    checkpoint}``: ``train_mae`` is the mean ``loss_pred`` (the criterion of prediction minus
-    ground truth: the MAE when the criterion is ``l1``) over the last 10 % of logged steps;
-    ``val_score`` and ``domains`` (``{domain: {MAE, RMSE, holes_MAE}}``) are those of the
-    evaluation with the best score (NaN and ``{}`` without a val split); ``checkpoint`` is
-    ``best.pt`` when written, else ``last.pt``.
+    regions, fill, checkpoint}``: ``train_mae`` is the mean ``loss_pred`` (the criterion of
+    prediction minus ground truth: the MAE when the criterion is ``l1``) over the last 10 % of
+    logged steps; ``val_score``, ``domains`` (``{domain: {MAE, RMSE, holes_MAE}}``), ``regions``
+    (``{holes, parts_holes}``: pooled MAE of the network over the eval frames) and ``fill``
+    (the same for the fill the network starts from, so a run that never left it shows) are
+    those of the evaluation with the best score (NaN and ``{}`` without a val split);
+    ``checkpoint`` is ``best.pt`` when written, else ``last.pt``.
     """
     run_dir = Path(run_dir)
     log = read_log(run_dir) if (run_dir / "log.jsonl").is_file() else []
@@ -112,8 +114,18 @@ def summarize_run(run_dir: str | Path) -> dict:
         "best_step": best["step"] if best else None,
         "last_score": evals[-1]["score"] if evals else float("nan"),
         "domains": best["domains"] if best else {},
+        "regions": _regions(best),
+        "fill": _regions((best or {}).get("fill")),
         "checkpoint": str(ckpt),
     }
+
+
+def _regions(evaluation: dict | None) -> dict:
+    """``{holes, parts_holes}`` MAE in metres of an eval.jsonl entry (or its ``fill``)."""
+    if not evaluation:
+        return {}
+    names = {"holes_MAE": "holes", "parts_holes_MAE": "parts_holes"}
+    return {v: evaluation[k] for k, v in names.items() if evaluation.get(k) is not None}
 
 
 def training_curve(run_dir: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -335,15 +347,19 @@ def _ablation_md(result: dict) -> str:
         f"Δ train mm vs {result['baseline'] or '—'}",
         f"Δ val mm vs {result['baseline'] or '—'}",
     ]
+    regions = [g for g in ("holes", "parts_holes") if any(g in r.get("regions", {}) for r in rows)]
+    header[4:4] = [f"val {g} mm (its fill)" for g in regions]
     body = []
     for r in rows:
         star = "*" if r["train_criterion"] not in ("l1", "") else ""
+        net, fill = r.get("regions", {}), r.get("fill", {})
         body.append(
             [
                 f"**{r['name']}**" if base is r else r["name"],
                 r["what"],
                 _mm(r["train_mae"]) + star,
                 _mm(r["val_score"]),
+                *(f"{_mm(net.get(g))} ({_mm(fill.get(g))})" for g in regions),
                 _domains_mm(r["domains"]),
                 _delta(r["train_mae"], base["train_mae"]) if base else "—",
                 _delta(r["val_score"], base["val_score"]) if base else "—",
@@ -356,6 +372,12 @@ def _ablation_md(result: dict) -> str:
         + (f" with overrides `{' '.join(result['overrides'])}`" if result["overrides"] else "")
         + ". Train MAE: mean prediction loss over the last 10 % of steps; val score: the best "
         "evaluation's weighted MAE on the val split (per-domain MAE at that evaluation). "
+        + (
+            "Regions: pooled MAE at that evaluation, and in brackets that of the fill the run "
+            "starts from (a run that never left its fill scores its fill's). "
+            if regions
+            else ""
+        )
         + (f"Baseline: **{result['baseline']}**." if result["baseline"] else "No baseline.")
         + "\n\n"
         + _md_table(header, body)

@@ -360,6 +360,35 @@ def test_crop_larger_than_the_frame_pads_with_zeros():
     assert (out["rgb"].numpy()[:, outside] == 0).all() and not out["mask"][0].numpy()[outside].any()
 
 
+def test_focused_crops_hold_the_part_holes_and_stay_inside_the_frame():
+    base = _pattern()
+    raw = base["depth_raw"][0].numpy().copy()
+    hole = np.zeros_like(raw, bool)
+    hole[-4:-1, -5:-2] = True  # part holes only in the bottom-right corner
+    raw[hole] = 0.0
+    base["depth_raw"] = torch.from_numpy(raw)[None]
+    base["parts"] = torch.from_numpy(hole.astype(np.float32))[None]
+    crop = (8, 10)
+
+    def part_holes(cfg, seed):
+        out = augment_sample(base, cfg, np.random.default_rng(seed))
+        assert out["depth_gt"].shape[-2:] == crop and (out["depth_gt"] > 0).all()  # no border
+        return int(((out["parts"] > 0) & (out["depth_raw"] <= 0)).sum())
+
+    focused = AugmentConfig(crop_hw=crop, hflip=True, focus_part_holes=1.0)
+    uniform = AugmentConfig(crop_hw=crop, hflip=True)
+    assert all(part_holes(focused, seed) > 0 for seed in range(20))
+    assert sum(part_holes(uniform, seed) > 0 for seed in range(20)) < 10
+    half = [part_holes(AugmentConfig(crop_hw=crop, focus_part_holes=0.5), s) for s in range(40)]
+    assert 0 < sum(n > 0 for n in half) < 40
+    base["parts"] = torch.zeros_like(base["parts"])  # no part holes: the uniform window
+    for seed in range(5):
+        a, b = (augment_sample(base, c, np.random.default_rng(seed)) for c in (focused, uniform))
+        assert all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match="focus_part_holes"):
+        AugmentConfig(focus_part_holes=1.5)
+
+
 def _rng() -> np.random.Generator:
     return np.random.default_rng(1)
 

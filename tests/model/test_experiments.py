@@ -12,7 +12,7 @@ import pytest
 from model.cli import main
 from model.experiments import SearchSpace, ablate, sim2real, suggest_config, tune_hparams
 from model.train import TrainConfig, read_log, train
-from realdata.config import load_config
+from realdata.config import load_config, to_dict
 from tests.conftest import make_toy_dataset
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -47,8 +47,11 @@ def test_ablate_writes_table_and_curves_and_a_rerun_skips(datasets, tmp_path, ca
     assert mask["what"].startswith("+mask: the binary validity mask")
     assert mask["train_mae"] > 0 and mask["val_score"] > 0
     assert mask["domains"]["synthetic"]["MAE"] == pytest.approx(mask["val_score"])
+    assert mask["regions"]["holes"] > 0 and mask["fill"]["holes"] > 0
     table = (folder / "ablation.md").read_text()
     assert "| experiment | what changes | train MAE mm | val score mm |" in table
+    assert "val holes mm (its fill) |" in table
+    assert f"{mask['regions']['holes'] * 1000:.2f} ({mask['fill']['holes'] * 1000:.2f})" in table
     assert "| **unet** |" in table and "| mask | +mask" in table
     img = cv2.imread(str(folder / "curves.png"))
     assert img is not None and img.shape[2] == 3 and img.std() > 0
@@ -66,6 +69,25 @@ def test_ablate_writes_table_and_curves_and_a_rerun_skips(datasets, tmp_path, ca
     # another budget into the same folders is refused, naming the run folder
     with pytest.raises(ValueError, match="another config"):
         ablate(sets, datasets["real"], tmp_path / "out", device="cpu", steps=3, overrides=TINY)
+
+
+def _leaves(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        out.update(_leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
+    return out
+
+
+def test_network_ablation_set_removes_one_switch_of_the_shipped_network_per_run():
+    folder = ROOT / "configs" / "ablation" / "network"
+    full = _leaves(to_dict(load_config(TrainConfig, ROOT / "configs" / "train" / "learning.yaml")))
+    assert _leaves(to_dict(load_config(TrainConfig, folder / "full.yaml"))) == full
+    others = sorted(f for f in folder.glob("*.yaml") if f.stem != "full")
+    assert len(others) >= 8
+    for f in others:
+        cfg = _leaves(to_dict(load_config(TrainConfig, f)))
+        changed = {k for k in full if cfg[k] != full[k]}
+        assert len(changed) == 1, (f.name, changed)
 
 
 def test_sim2real_writes_three_runs_scored_on_real_val(datasets, tmp_path, capsys):
