@@ -39,9 +39,7 @@ RGB_STD = (0.229, 0.224, 0.225)
 
 INPUTS = ("rgb", "depth", "mask")
 UPSAMPLING = ("unpool", "deconv", "upproj", "bilinear")
-INPUT_CHANNELS = {"rgb": 3, "depth": 1, "mask": 1, "near": 1, "far": 1}
-"""Channels of every known input; ``near`` and ``far`` (:func:`edge_candidates`) are computed
-inside the network from the measured depth, so callers pass the same three tensors."""
+INPUT_CHANNELS = {"rgb": 3, "depth": 1, "mask": 1}
 NORMS = ("batch", "group")
 
 
@@ -56,12 +54,7 @@ class ModelConfig:
     ``resnet18-f37072fd.pth``); nothing is downloaded. The first convolution is adapted to
     the inputs: RGB filters copied, depth and mask filters set to the mean RGB filter."""
     inputs: tuple[str, ...] = INPUTS
-    """Input channels, in this order: ``rgb`` (3), ``depth`` (the fill, 1), ``mask`` (1), and
-    optionally ``near`` and ``far`` (1 each): the nearest and the farthest measured depth
-    within ``candidate_radius_px`` of each pixel (:func:`edge_candidates`), centred and scaled
-    like ``depth``: the two sides of a depth edge a hole pixel may belong to."""
-    candidate_radius_px: int = 4
-    """Half-size of the square window of ``near`` and ``far``, pixels."""
+    """Input channels, in this order: ``rgb`` (3), ``depth`` (the fill, 1), ``mask`` (1)."""
     upsampling: str = "unpool"
     """Decoder upsampling: ``unpool`` (max-unpooling with the encoder's pooling indices),
     ``deconv`` (4x4 transposed convolution), ``upproj`` (Ma & Karaman's up-projection),
@@ -104,12 +97,9 @@ class ModelConfig:
     def __post_init__(self):
         if self.encoder not in ENCODERS:
             raise ValueError(f"unknown encoder {self.encoder!r} (known: {sorted(ENCODERS)})")
-        known = tuple(INPUT_CHANNELS)
-        bad = [i for i in self.inputs if i not in known]
+        bad = [i for i in self.inputs if i not in INPUTS]
         if bad or not self.inputs or len(set(self.inputs)) != len(self.inputs):
-            raise ValueError(f"inputs must be distinct names from {known}, got {self.inputs}")
-        if self.candidate_radius_px < 1:
-            raise ValueError(f"candidate_radius_px must be >= 1, got {self.candidate_radius_px}")
+            raise ValueError(f"inputs must be distinct names from {INPUTS}, got {self.inputs}")
         if self.upsampling not in UPSAMPLING:
             raise ValueError(f"unknown upsampling {self.upsampling!r} (known: {UPSAMPLING})")
         if self.norm not in NORMS:
@@ -537,12 +527,6 @@ class DepthCompletionNet(nn.Module):
             centre = (depth_fill * known).sum(dim=(2, 3), keepdim=True) / count
             depth_in = (depth_fill - centre) / cfg.depth_unit_m * known
         named = {"rgb": (rgb - self.rgb_mean) / self.rgb_std, "depth": depth_in, "mask": mask}
-        if "near" in cfg.inputs or "far" in cfg.inputs:
-            near, far = edge_candidates(depth_fill * mask, depth_fill, cfg.candidate_radius_px)
-            for name, d in (("near", near), ("far", far)):
-                named[name] = d / cfg.depth_unit_m
-                if centre is not None:
-                    named[name] = (d - centre) / cfg.depth_unit_m * (d > 0).to(d.dtype)
         return torch.cat([named[i] for i in cfg.inputs], dim=1), centre
 
     def forward(
@@ -585,25 +569,6 @@ class DepthCompletionNet(nn.Module):
         if self.rgb_head is not None:
             rgb_out = torch.sigmoid(self.rgb_head(y)[:, :, :h, :w])
         return NetOutput(depth, early, rgb_out)
-
-
-def edge_candidates(
-    measured: torch.Tensor, fallback: torch.Tensor, radius: int
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """The nearest and the farthest measured depth in the (2 radius + 1)^2 window of each pixel.
-
-    measured: (B, 1, H, W) metres, 0 where there is no measurement; fallback: the same shape
-    (e.g. the fill), taken where the window holds no measurement. Returns (near, far), each
-    (B, 1, H, W) metres. Next to a depth edge a hole pixel belongs to one of its sides: near
-    is the foreground's depth there, far the background's.
-    """
-    k = 2 * radius + 1
-    valid = measured > 0
-    far = F.max_pool2d(measured, k, stride=1, padding=radius)
-    big = torch.finfo(measured.dtype).max
-    near = -F.max_pool2d(torch.where(valid, -measured, -big), k, stride=1, padding=radius)
-    found = far > 0
-    return torch.where(found, near, fallback), torch.where(found, far, fallback)
 
 
 def batch_to_group_norm(module: nn.Module) -> nn.Module:

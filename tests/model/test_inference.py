@@ -115,19 +115,3 @@ def test_onnx_export_matches_pytorch_within_1e4_m(checkpoint, tmp_path):
     (got,) = ort.InferenceSession(str(onnx_path)).run(["depth"], feeds)
     ref = NetworkCompleter(checkpoint, "cpu").complete(rgb, raw, None)
     assert np.abs(got[0, 0] - ref).max() <= 1e-4
-
-
-def test_onnx_export_of_a_network_with_near_and_far_inputs(tmp_path):
-    pytest.importorskip("onnxruntime", reason="install the project's [export] extra")
-    from model.export import export_and_check
-
-    torch.manual_seed(0)
-    cfg = ModelConfig(
-        width=0.25, upsampling="bilinear", inputs=("rgb", "depth", "mask", "near", "far")
-    )
-    net = DepthCompletionNet(cfg)
-    torch.nn.init.normal_(net.head.weight, std=1e-3)
-    path = tmp_path / "ckpt.pt"
-    torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
-    result = export_and_check(path, tmp_path / "net.onnx", height=48, width=64)
-    assert result["ok"] and result["max_abs_diff_m"] <= 1e-4

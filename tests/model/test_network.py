@@ -18,7 +18,6 @@ from model.network import (
     DepthCompletionNet,
     ModelConfig,
     count_parameters,
-    edge_candidates,
 )
 
 
@@ -222,30 +221,3 @@ def test_depth_input_is_centred_per_sample_and_in_centimetres():
     # the same shape seen from 1 m further gives the same input
     x2, _ = net.input_tensor(torch.zeros(2, 3, 4, 4), fill + mask, mask)
     torch.testing.assert_close(x2, x, atol=1e-3, rtol=0)
-
-
-def test_near_and_far_inputs_are_the_two_sides_of_a_depth_edge():
-    # a part (0.5 m) left of a table (0.8 m), a 2 px hole along the edge, a wide hole at the
-    # right, and a fill of 0.65 m in the holes
-    measured = torch.full((1, 1, 6, 20), 0.8)
-    measured[..., :8] = 0.5
-    measured[..., 7:9] = 0.0
-    measured[..., 17:] = 0.0
-    fill = torch.where(measured > 0, measured, torch.tensor(0.65))
-    near, far = edge_candidates(measured, fill, radius=2)
-    hole = slice(7, 9)
-    assert (near[..., hole] == 0.5).all() and (far[..., hole] == 0.8).all()
-    assert (near[..., :5] == 0.5).all() and (far[..., 12:15] == 0.8).all()  # one side only
-    assert (near[..., 19] == 0.65).all() and (far[..., 19] == 0.65).all()  # nothing in reach
-
-    cfg = ModelConfig(inputs=("rgb", "depth", "mask", "near", "far"), candidate_radius_px=2)
-    net = DepthCompletionNet(cfg).eval()
-    mask = (measured > 0).float()
-    x, centre = net.input_tensor(torch.zeros(1, 3, 6, 20), fill, mask)
-    assert x.shape[1] == 7 and net.encoder.info is not None
-    torch.testing.assert_close(x[:, 5:6], (near - centre) * 100)
-    torch.testing.assert_close(x[:, 6:7], (far - centre) * 100)
-    with torch.no_grad():
-        assert net(torch.rand(1, 3, 6, 20), fill, mask).shape == fill.shape
-    with pytest.raises(ValueError, match="inputs must be distinct names"):
-        ModelConfig(inputs=("rgb", "edges"))
