@@ -38,9 +38,20 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_predict(args: argparse.Namespace) -> int:
     from model.inference import NetworkCompleter, predict_folder
 
-    completer = NetworkCompleter(args.checkpoint, args.device, half=args.half)
+    completer = NetworkCompleter(
+        args.checkpoint,
+        args.device,
+        half=args.half,
+        working_width=args.working_width,
+        keep_valid=not args.refine_valid,
+    )
     summary = predict_folder(
-        completer, args.input, args.output, split=args.split, depth_scale=args.depth_scale
+        completer,
+        args.input,
+        args.output,
+        split=args.split,
+        depth_scale=args.depth_scale,
+        fmt=args.format,
     )
     print(json.dumps(summary, indent=1))
     return 0 if summary["written"] else 1
@@ -94,7 +105,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="frame-format dataset, or a folder of rgb/<name>.png + depth/<name>.png "
         "(or <name>_rgb.png + <name>_depth.png)",
     )
-    pr.add_argument("--output", type=Path, required=True, help="folder for <name>.png depth")
+    pr.add_argument(
+        "--output",
+        type=Path,
+        required=True,
+        help="folder for <name>.<format> depth (not a folder holding the inputs)",
+    )
     pr.add_argument("--split", default=None, choices=["train", "val", "test"])
     pr.add_argument(
         "--depth-scale",
@@ -104,6 +120,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pr.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
     pr.add_argument("--half", action="store_true", help="half precision (CUDA only)")
+    pr.add_argument(
+        "--format",
+        default="png",
+        choices=["png", "npy", "tiff"],
+        help="png: uint16 in --depth-scale units; npy, tiff: float32 metres",
+    )
+    pr.add_argument(
+        "--working-width",
+        type=int,
+        default=None,
+        help="width in pixels the network runs at (0 = native); default: the training "
+        "frames' pixel scale stored in the checkpoint (focal-length ratio when the frame's "
+        "camera is known), native for checkpoints without one",
+    )
+    pr.add_argument(
+        "--refine-valid",
+        action="store_true",
+        help="let the network change measured pixels too (default: they are kept exactly)",
+    )
     pr.set_defaults(func=cmd_predict)
     x = sub.add_parser("export", help="export to ONNX and check ONNX Runtime against PyTorch")
     x.add_argument("--checkpoint", type=Path, required=True)

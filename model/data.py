@@ -577,6 +577,7 @@ class MixedDataset(torch.utils.data.Dataset):
         # (None: kept as stored), computed on first use.
         self._degrade_cfg: dict[int, object] = {}
         self._geometry: dict[int, object] = {}
+        self._scales: list[tuple[int, float | None]] = []  # (width px, fx px) per loaded frame
         self._specs: dict[tuple[int, str], object] = {}
         for si, src in enumerate(self.sources):
             if src.kind == "frames":
@@ -633,6 +634,8 @@ class MixedDataset(torch.utils.data.Dataset):
                     self.skipped.append((rec.id, str(err)))
                     continue
                 self._cache[len(self._entries)] = frame_to_sample(frame, self.fill)
+                fx = frame.camera.intrinsics.fx if frame.camera is not None else None
+                self._scales.append((int(frame.rgb.shape[1]), fx))
                 if src.redegrade:
                     self._geometry[len(self._entries)] = self._frame_geometry(si, frame)
             self._entries.append(entry)
@@ -649,6 +652,18 @@ class MixedDataset(torch.utils.data.Dataset):
                 )
                 entry = dataclasses.replace(entry, arrays=None)
             self._entries.append(entry)
+
+    def pixel_scale(self) -> dict:
+        """The pixel scale of the loaded frames: ``{"width": median width px, "fx": median
+        focal length px}`` (None where unknown: nothing loaded, or uncached, or no cameras).
+        Inference resizes other cameras' frames to it (:class:`model.inference.NetworkCompleter`).
+        """
+        widths = [w for w, _ in self._scales]
+        fxs = [f for _, f in self._scales if f]
+        return {
+            "width": int(np.median(widths)) if widths else None,
+            "fx": float(np.median(fxs)) if fxs else None,
+        }
 
     def _keep(self, split: str) -> bool:
         return self.split is None or split == self.split

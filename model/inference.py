@@ -7,7 +7,9 @@ config (``ModelConfig.fill``) is made here, as in training.
 
 ``predict_folder`` reads either a frame-format dataset (with ``frames.jsonl``) or plain
 pairs of RGB and uint16 depth PNGs (``rgb/<name>.png`` + ``depth/<name>.png``, or
-``<name>_rgb.png`` + ``<name>_depth.png`` side by side) and writes uint16 depth PNGs.
+``<name>_rgb.png`` + ``<name>_depth.png`` side by side) and writes uint16 depth PNGs,
+float32 ``.npy`` or 32-bit float TIFF. Frames of any size: the network runs at the pixel
+scale it was trained at (:class:`NetworkCompleter`) and answers at the frame's own.
 """
 
 from __future__ import annotations
@@ -18,18 +20,20 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 
 from model.data import arrays_to_sample
 from model.network import DepthCompletionNet
-from model.train import load_network, resolve_device
+from model.train import build_from_checkpoint, load_checkpoint, resolve_device
 from realdata.camera import CameraInfo
 from realdata.frames import (
     FrameError,
     decode_depth,
     encode_depth,
     iter_frames,
+    read_manifest,
     read_png,
     report_broken_frame,
     write_png,
@@ -37,14 +41,51 @@ from realdata.frames import (
 
 
 class NetworkCompleter:
-    """A trained :class:`DepthCompletionNet` behind the completer interface."""
+    """A trained :class:`DepthCompletionNet` behind the completer interface, at the pixel
+    scale it was trained at.
+
+    A frame from another camera (e.g. a 1280x720 sensor for a network trained on 320x180
+    renders) is resized by ``scale`` before the network: RGB by area (linear when enlarging),
+    the measured depth by nearest neighbour (no hole is blended into a surface), as in
+    training; the network's output is resized back bilinearly. ``scale`` is the ratio of the
+    training frames' focal length to the frame's (``camera`` known), else of their widths;
+    the training pixel scale comes from the checkpoint (``pixel_scale``, written by the
+    trainer), or from ``working_width`` (pixels; 0 = run at native resolution).
+
+    Args:
+        checkpoint: the trained network.
+        device: ``auto``, ``cpu``, ``cuda``, ``cuda:N``.
+        half: float16 on CUDA.
+        working_width: overrides the checkpoint's scale: the width in pixels the network
+            runs at (the height follows the aspect ratio); 0 = native; None = the
+            checkpoint's (native for checkpoints without one).
+        keep_valid: return the measured depth unchanged where it is valid (> 0), the
+            network's only in the holes; False = the network's everywhere (it also refines
+            measured pixels, which is what ``model evaluate`` scores).
+    """
 
     name = "network"
 
-    def __init__(self, checkpoint: str | Path, device: str = "auto", half: bool = False):
+    def __init__(
+        self,
+        checkpoint: str | Path,
+        device: str = "auto",
+        half: bool = False,
+        working_width: int | None = None,
+        keep_valid: bool = False,
+    ):
         self.device = resolve_device(device)
         self.checkpoint = Path(checkpoint)
-        self.net: DepthCompletionNet = load_network(checkpoint, self.device)
+        if working_width is not None and working_width < 0:
+            raise ValueError(f"working_width must be >= 0 pixels, got {working_width}")
+        ckpt = load_checkpoint(checkpoint, self.device)
+        self.net: DepthCompletionNet = build_from_checkpoint(ckpt, self.device, str(checkpoint))
+        stored = ckpt.get("pixel_scale") or {}
+        self.train_width: int | None = stored.get("width")
+        self.train_fx: float | None = stored.get("fx")
+        if working_width is not None:
+            self.train_width, self.train_fx = (working_width or None), None
+        self.keep_valid = keep_valid
         self.half = half and self.device.type == "cuda"
         if self.half:
             self.net = self.net.half()
@@ -54,6 +95,14 @@ class NetworkCompleter:
     @property
     def fill(self) -> str:
         return self.net.cfg.fill
+
+    def scale(self, width: int, camera: CameraInfo | None = None) -> float:
+        """Resize factor for a frame ``width`` pixels wide (1 = native)."""
+        if self.train_fx and camera is not None:
+            return self.train_fx / camera.intrinsics.fx
+        if self.train_width:
+            return self.train_width / width
+        return 1.0
 
     @torch.inference_mode()
     def complete(
@@ -66,6 +115,22 @@ class NetworkCompleter:
             raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
         if depth_raw.shape != rgb.shape[:2]:
             raise ValueError(f"depth_raw {depth_raw.shape} does not match rgb {rgb.shape[:2]}")
+        h, w = depth_raw.shape
+        s = self.scale(w, camera)
+        size = (max(1, round(w * s)), max(1, round(h * s)))
+        if size == (w, h):
+            out = self._run(rgb, depth_raw)
+        else:
+            small = cv2.resize(
+                rgb, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
+            )
+            raw = cv2.resize(depth_raw, size, interpolation=cv2.INTER_NEAREST_EXACT)
+            out = cv2.resize(self._run(small, raw), (w, h), interpolation=cv2.INTER_LINEAR)
+        if self.keep_valid:
+            out = np.where(depth_raw > 0, depth_raw, out)
+        return out
+
+    def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
         s = arrays_to_sample(rgb, depth_raw, fill=self.fill)
         dtype = torch.float16 if self.half else torch.float32
         b = {
@@ -148,30 +213,73 @@ def _load_pair(pair: PairInput, depth_scale: float) -> tuple[np.ndarray, np.ndar
     return rgb, decode_depth(units, depth_scale)
 
 
+OUTPUT_FORMATS = ("png", "npy", "tiff")
+"""``png``: uint16 in units of ``depth_scale`` metres (sub-unit changes are rounded away);
+``npy``: float32 metres (``numpy.load``); ``tiff``: 32-bit float metres (``cv2.imread(path,
+cv2.IMREAD_UNCHANGED)``)."""
+
+
+def _input_folders(input_dir: Path, frame_format: bool) -> set[Path]:
+    """Every folder that holds an input file of ``input_dir`` (resolved)."""
+    if frame_format:
+        files = [input_dir / "frames.jsonl"]
+        for rec in read_manifest(input_dir):
+            files += [input_dir / p for p in rec.paths.values()]
+    else:
+        files = [f for pair in find_pairs(input_dir) for f in (pair.rgb, pair.depth)]
+    return {f.resolve().parent for f in files} | {input_dir.resolve()}
+
+
+def write_depth(base: Path, depth: np.ndarray, fmt: str, depth_scale: float = 0.001) -> Path:
+    """Write (H, W) float32 metres as ``<base>.<fmt>`` (:data:`OUTPUT_FORMATS`); the path."""
+    path = base.parent / f"{base.name}.{fmt}"
+    if fmt == "png":
+        write_png(path, encode_depth(depth, depth_scale, name=str(path)))
+    elif fmt == "npy":
+        np.save(path, np.asarray(depth, np.float32))
+    elif fmt == "tiff":
+        if not cv2.imwrite(str(path), np.asarray(depth, np.float32)):
+            raise OSError(f"{path}: OpenCV could not write the TIFF")
+    else:
+        raise ValueError(f"unknown output format {fmt!r} (known: {OUTPUT_FORMATS})")
+    return path
+
+
 def predict_folder(
     completer,
     input_dir: str | Path,
     output_dir: str | Path,
     split: str | None = None,
     depth_scale: float = 0.001,
+    fmt: str = "png",
 ) -> dict:
-    """Complete every frame of ``input_dir``; write ``<output>/<name>.png`` (uint16, units of
-    ``depth_scale`` metres) and ``predictions.jsonl`` (input and output paths per frame).
+    """Complete every frame of ``input_dir``; write ``<output>/<name>.<fmt>`` (see
+    :data:`OUTPUT_FORMATS`; png in units of ``depth_scale`` metres) and ``predictions.jsonl``
+    (input and output paths per frame).
 
     Frame-format input: names are frame ids with ``/`` as ``__``, and its own depth scale is
     used for reading; ``split`` limits to one split. A broken frame or pair is reported and
-    skipped, and listed in the returned summary. Existing outputs are overwritten.
+    skipped, and listed in the returned summary. Existing outputs are overwritten, but an
+    output folder that holds any of the inputs (the input folder itself, its ``depth/``, a
+    frame's folder) is refused before anything is written.
     """
     input_dir, output_dir = Path(input_dir), Path(output_dir)
+    if fmt not in OUTPUT_FORMATS:
+        raise ValueError(f"unknown output format {fmt!r} (known: {OUTPUT_FORMATS})")
+    frame_format = (input_dir / "frames.jsonl").is_file()
+    if output_dir.resolve() in _input_folders(input_dir, frame_format):
+        raise ValueError(
+            f"{output_dir}: this folder holds input files of {input_dir}; predictions would "
+            "overwrite or mix with them: choose another --output"
+        )
     output_dir.mkdir(parents=True, exist_ok=True)
     rows, skipped = [], []
 
     def write(name: str, depth: np.ndarray, source: dict) -> None:
-        path = output_dir / f"{name}.png"
-        write_png(path, encode_depth(depth, depth_scale, name=str(path)))
+        path = write_depth(output_dir / name, depth, fmt, depth_scale)
         rows.append({"name": name, "output": path.name, **source})
 
-    if (input_dir / "frames.jsonl").is_file():
+    if frame_format:
 
         def skip(rec, err):
             report_broken_frame(rec, err)

@@ -380,6 +380,7 @@ def train(
         )
     aug = cfg.data.augment
     train_set = MixedDataset(sources, "train", cfg.model.fill, aug, cfg.data.cache)
+    pixel_scale = train_set.pixel_scale()  # read by inference on other cameras
     if d.main:
         write_resolved(
             cfg,
@@ -436,6 +437,7 @@ def train(
             "bad_evals": state.bad_evals,
             "model_config": to_dict(cfg.model),
             "train_config": to_dict(cfg),
+            "pixel_scale": pixel_scale,
             "package_version": __version__,
         }
         if dev.type == "cuda":

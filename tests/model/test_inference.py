@@ -11,8 +11,9 @@ import torch
 from model.cli import main
 from model.inference import NetworkCompleter, complete, find_pairs
 from model.network import DepthCompletionNet, ModelConfig
+from realdata.camera import CameraInfo, Intrinsics
 from realdata.config import to_dict
-from realdata.frames import encode_depth, iter_frames, read_png, write_png
+from realdata.frames import decode_depth, encode_depth, iter_frames, read_png, write_png
 from tests.conftest import toy_view
 
 
@@ -39,7 +40,8 @@ def test_network_completer_and_complete_agree_and_fill_holes(checkpoint):
     a = c.complete(rgb, raw, None)
     b = complete(rgb, raw, checkpoint=checkpoint, device="cpu")
     assert a.shape == raw.shape and a.dtype == np.float32
-    np.testing.assert_array_equal(a, b)
+    # two instances of one network: equal up to oneDNN's float rounding (seen: 6e-8 m)
+    np.testing.assert_allclose(a, b, atol=1e-6, rtol=0)
     assert (a[raw == 0] > 0).all()
     with pytest.raises(ValueError, match="does not match rgb"):
         c.complete(rgb, raw[:10], None)
@@ -51,7 +53,7 @@ def test_predict_on_frame_format_data(checkpoint, toy_dataset, tmp_path, capsys)
     rows = [json.loads(ln) for ln in (out / "predictions.jsonl").read_text().splitlines()]
     frames = list(iter_frames(toy_dataset, split="val"))
     assert len(rows) == len(frames) == 4
-    c = NetworkCompleter(checkpoint, "cpu")
+    c = NetworkCompleter(checkpoint, "cpu", keep_valid=True)  # predict's default
     f = frames[0]
     written = read_png(out / rows[0]["output"]).astype(np.float64) * 0.001
     np.testing.assert_allclose(written, c.complete(f.rgb, f.depth_raw, f.camera), atol=5e-4 + 1e-7)
@@ -77,6 +79,72 @@ def test_predict_on_png_pairs_reports_a_broken_pair(checkpoint, tmp_path, capsys
     (src / "d_depth.png").write_bytes(b"x")
     assert _predict(checkpoint, src, out) == 2
     assert "d_depth.png: depth PNG without an RGB PNG" in capsys.readouterr().err
+
+
+def _with_pixel_scale(checkpoint, tmp_path, width, fx=None):
+    ckpt = torch.load(checkpoint, weights_only=True)
+    ckpt["pixel_scale"] = {"width": width, "fx": fx}
+    path = tmp_path / f"ckpt_w{width}.pt"
+    torch.save(ckpt, path)
+    return path
+
+
+def test_a_frame_from_another_camera_runs_at_the_training_pixel_scale(checkpoint, tmp_path):
+    rgb, gt, raw = toy_view(np.random.default_rng(3), 128, 96)
+    c = NetworkCompleter(_with_pixel_scale(checkpoint, tmp_path, 64), "cpu", keep_valid=True)
+    seen = []
+    c.net.register_forward_hook(lambda m, args, out: seen.append(tuple(args[0].shape[-2:])))
+    out = c.complete(rgb, raw, None)
+    assert seen == [(48, 64)] and out.shape == raw.shape and out.dtype == np.float32
+    np.testing.assert_array_equal(out[raw > 0], raw[raw > 0])  # measured pixels kept exactly
+    assert (out[raw == 0] > 0).all()
+    # the network at native resolution gives a different answer in the holes
+    native = NetworkCompleter(checkpoint, "cpu", working_width=0, keep_valid=True)
+    assert not np.allclose(native.complete(rgb, raw, None)[raw == 0], out[raw == 0])
+    # with a camera: the focal-length ratio, whatever the width
+    cam = NetworkCompleter(_with_pixel_scale(checkpoint, tmp_path, 64, fx=50.0), "cpu")
+    intr = Intrinsics(fx=200.0, fy=200.0, cx=63.5, cy=47.5, width=128, height=96)
+    camera = CameraInfo(intr, np.eye(4), 0.001)
+    assert cam.scale(128, camera) == pytest.approx(0.25)
+    assert cam.scale(128, None) == pytest.approx(0.5)
+    seen.clear()
+    cam.net.register_forward_hook(lambda m, args, out: seen.append(tuple(args[0].shape[-2:])))
+    assert cam.complete(rgb, raw, camera).shape == raw.shape and seen == [(24, 32)]
+    with pytest.raises(ValueError, match="working_width"):
+        NetworkCompleter(checkpoint, "cpu", working_width=-1)
+
+
+@pytest.mark.parametrize("fmt", ["npy", "tiff", "png"])
+def test_predict_writes_float_depth_and_refuses_to_write_over_its_inputs(
+    checkpoint, tmp_path, fmt, capsys
+):
+    import cv2
+
+    src = tmp_path / "cam"
+    rgb, gt, raw = toy_view(np.random.default_rng(4), 64, 48)
+    write_png(src / "rgb" / "f.000.png", rgb)
+    write_png(src / "depth" / "f.000.png", encode_depth(raw, 0.001))
+    before = (src / "depth" / "f.000.png").read_bytes()
+    for bad in (src, src / "depth", src / "rgb"):
+        assert _predict(checkpoint, src, bad, "--format", fmt) == 2
+        assert "holds input files" in capsys.readouterr().err
+    assert (src / "depth" / "f.000.png").read_bytes() == before
+    assert sorted(p.name for p in src.rglob("*") if p.is_file()) == ["f.000.png", "f.000.png"]
+    out = tmp_path / "pred"
+    assert _predict(checkpoint, src, out, "--format", fmt, "--refine-valid") == 0
+    raw_m = raw.astype(np.float32)
+    ref = NetworkCompleter(checkpoint, "cpu").complete(
+        rgb, decode_depth(encode_depth(raw_m, 0.001), 0.001)
+    )
+    path = out / f"f.000.{fmt}"
+    if fmt == "npy":
+        np.testing.assert_allclose(np.load(path), ref, atol=1e-6, rtol=0)  # not 0.5 mm steps
+    elif fmt == "tiff":
+        got = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        assert got.dtype == np.float32
+        np.testing.assert_allclose(got, ref, atol=1e-6, rtol=0)
+    else:
+        np.testing.assert_allclose(read_png(path) * 0.001, ref, atol=5e-4 + 1e-7)
 
 
 def test_onnx_export_matches_pytorch_within_1e4_m(checkpoint, tmp_path):

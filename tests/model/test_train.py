@@ -124,6 +124,8 @@ def test_checkpoints_hold_every_state_and_best_follows_the_score(toy_dataset, tm
     last = load_checkpoint(run / "checkpoints" / "last.pt")
     assert {"model", "optimizer", "scheduler", "scaler", "rng_cpu", "best_score"} <= set(last)
     assert last["step"] == 6
+    # the training frames' pixel scale, for inference on other cameras (toy: 64 px, fx 0.9 w)
+    assert last["pixel_scale"] == {"width": 64, "fx": pytest.approx(57.6)}
     evals = read_log(run, "eval.jsonl")
     assert [e["step"] for e in evals] == [2, 4, 6]
     best = min(evals, key=lambda e: e["score"])
