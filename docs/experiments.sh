@@ -18,3 +18,12 @@ for set in decremental incremental; do
   $BIN/model ablate --set configs/ablation/$set --out "$OUT/ablation" --steps "$STEPS" \
     --device cpu --set-override "${COMMON[@]}" "$SOURCES"
 done
+# The decremental ablation of the shipped network (docs/experiments.md, "Ablation of the shipped
+# network"), on the learning bench's pile batch: PILE = 60 scenes of configs/synth/pile.yaml, seed 0.
+if [ -n "${PILE:-}" ]; then
+  $BIN/model ablate --set configs/ablation/network --data "$PILE" --out "$OUT/ablation" \
+    --steps 450 --device cpu --set-override eval.every=150 tensorboard=false
+  $BIN/model train --config configs/ablation/network/full.yaml --data "$PILE" \
+    --out "$OUT/ablation/network_extra/paper_loss" --device cpu --set optim.steps=450 \
+    eval.every=150 tensorboard=false loss.hole_share=null loss.criterion=l1
+fi
