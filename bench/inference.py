@@ -78,7 +78,7 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def _median_ms(fn, repeats: int, warmup: int, device: torch.device) -> float:
+def median_ms(fn, repeats: int, warmup: int, device: torch.device) -> float:
     for _ in range(warmup):
         fn()
     times = []
@@ -106,10 +106,10 @@ def bench_network(
         with FlopCounterMode(display=False) as counter:
             net(*x)
         flops = counter.get_total_flops()
-        ms = _median_ms(lambda: net(*x), repeats, 2, device)
+        ms = median_ms(lambda: net(*x), repeats, 2, device)
         net = net.to(memory_format=torch.channels_last)
         xc = tuple(v.contiguous(memory_format=torch.channels_last) for v in x)
-        ms_cl = _median_ms(lambda: net(*xc), repeats, 2, device)
+        ms_cl = median_ms(lambda: net(*xc), repeats, 2, device)
     bound = flops / (gflops * 1e9) * 1000
     return {
         "gflops": flops / 1e9,
@@ -176,7 +176,7 @@ def run(args) -> dict:
         completer = NetworkCompleter(ckpt, args.device, half=args.half)
         for hw in SIZES:
             rgb, depth, source = test_frame(hw)
-            ms = _median_ms(
+            ms = median_ms(
                 lambda rgb=rgb, depth=depth: completer.complete(rgb, depth), args.repeats, 2, device
             )
             result["networks"][f"resnet18 U-Net (ours) @ {hw[1]}x{hw[0]}"]["complete_ms"] = ms
@@ -185,7 +185,7 @@ def run(args) -> dict:
         result["frame"] = source
         for name in COMPLETERS:
             c = get_completer(name)
-            ms = _median_ms(
+            ms = median_ms(
                 lambda c=c, rgb=rgb, depth=depth: c.complete(rgb, depth, None),
                 args.repeats,
                 1,

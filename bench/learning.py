@@ -406,10 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.report:
         rows = json.loads((args.out / "learning.json").read_text())
         meta = json.loads((args.out / "learning_meta.json").read_text())
-        (args.out / "learning.md").write_text(markdown(rows, meta))
-        figure(rows, args.out)
-        print((args.out / "learning.md").read_text())
-        return 0
+        return write_report(rows, meta, args.out)
     if args.train is None or args.heldout is None:
         ap.error("--train and --heldout are required (unless --report)")
     base = load_config(TrainConfig, args.config, args.set)
@@ -483,9 +480,14 @@ def main(argv: list[str] | None = None) -> int:
             default=str,
         )  # fmt: skip
     )
-    (args.out / "learning.md").write_text(markdown(rows, meta))
-    figure(rows, args.out)
-    print((args.out / "learning.md").read_text())
+    return write_report(rows, meta, args.out)
+
+
+def write_report(rows: list[dict], meta: dict, out: Path) -> int:
+    """``learning.md`` and ``learning.png`` in ``out`` from the rows and the run's meta."""
+    (out / "learning.md").write_text(markdown(rows, meta))
+    figure(rows, out)
+    print((out / "learning.md").read_text())
     return 0
 
 

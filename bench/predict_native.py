@@ -21,9 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import cv2
@@ -33,20 +31,15 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.inference import test_frame  # noqa: E402
+from bench.inference import median_ms, test_frame  # noqa: E402
 from bench.machine import cpu_model  # noqa: E402
 from model.completers import get_completer  # noqa: E402
 from model.inference import NetworkCompleter  # noqa: E402
 
 
 def median_s(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    """Median seconds of ``repeats`` calls after one warm-up (CPU)."""
+    return median_ms(fn, repeats, 1, torch.device("cpu")) / 1000
 
 
 def main(argv: list[str] | None = None) -> int:
