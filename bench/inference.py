@@ -173,7 +173,7 @@ def run(args) -> dict:
         ckpt = Path(tmp) / "r18.pt"
         net = DepthCompletionNet(NETWORKS["resnet18 U-Net (ours)"])
         torch.save({"model": net.state_dict(), "model_config": to_dict(net.cfg)}, ckpt)
-        completer = NetworkCompleter(ckpt, args.device, half=args.half)
+        completer = NetworkCompleter(ckpt, args.device, half=args.half, flip=False)  # one pass
         for hw in SIZES:
             rgb, depth, source = test_frame(hw)
             ms = median_ms(

@@ -19,9 +19,12 @@ of ``max(--minutes)`` minutes whose learning rate follows cosine cycles ending a
 ``--cycles`` minutes (warm restarts, SGDR; default 10 and 20), so the 10- and 20-minute
 figures are fully decayed checkpoints of a schedule made for that budget, from scratch for 10;
 a budget inside a cycle (5 minutes) is a snapshot at a learning rate not yet decayed
-(``cycle_end`` false in its rows). The steps per budget come from a probe of
-``--probe-steps`` steps of each method; the training minutes actually spent (evaluations
-excluded) are in each row's ``train_minutes``.
+(``cycle_end`` false in its rows). The budgets are training time, not steps: the trainer's
+``optim.time_budget_s`` drives the schedule by the minutes spent (evaluations excluded) and
+each budget is scored at the first step past it, whatever this machine's speed that day;
+each row has its ``train_minutes`` and ``step``. The network is scored as ``model predict``
+runs it (flip-averaged; ``--no-flip`` for one pass) with its single pass beside it
+(``network_1pass``).
 
 Regions (:mod:`model.metrics`): ``holes``, ``parts``, ``parts_holes``, ``valid_input``; pooled
 MAE over the split's frames. Writes ``learning.json`` (a list of rows ``{"split", "region",
@@ -40,8 +43,6 @@ import os
 import shutil
 import statistics
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +54,7 @@ sys.path.insert(0, str(ROOT))
 from bench.machine import cpu_model  # noqa: E402
 from model.completers import fill_depth, get_completer  # noqa: E402
 from model.evaluate import BASELINES  # noqa: E402
+from model.inference import run_network  # noqa: E402
 from model.metrics import MetricsAccumulator  # noqa: E402
 from model.plots import line_plot, save_rgb  # noqa: E402
 from model.train import TrainConfig, train  # noqa: E402
@@ -95,7 +97,10 @@ def score(frames: list[EvalFrame], predict) -> dict[str, float]:
     return {reg: r[reg]["pooled"]["MAE"] * 1000 for reg in REGIONS}
 
 
-def network_predictor(net: torch.nn.Module, fill: str, device: torch.device):
+def network_predictor(net: torch.nn.Module, fill: str, device: torch.device, flip: bool = False):
+    """``predict(frame)`` of ``net`` (``flip``: averaged with its mirror image's prediction,
+    as ``model predict`` does by default)."""
+
     @torch.inference_mode()
     def predict(f: EvalFrame) -> np.ndarray:
         if fill not in f.fills:  # the input is fixed: fill once per frame
@@ -103,7 +108,7 @@ def network_predictor(net: torch.nn.Module, fill: str, device: torch.device):
         rgb = torch.from_numpy(f.rgb.transpose(2, 0, 1).copy()).float()[None] / 255
         d = torch.from_numpy(f.fills[fill])[None, None]
         m = torch.from_numpy((f.raw > 0).astype(np.float32))[None, None]
-        out = net(rgb.to(device), d.to(device), m.to(device))
+        out = run_network(net, rgb.to(device), d.to(device), m.to(device), flip)
         return out[0, 0].float().cpu().numpy()
 
     return predict
@@ -119,25 +124,9 @@ def method_config(base: TrainConfig, mk: TrainConfig | None) -> TrainConfig:
     )
 
 
-def probe(cfg: TrainConfig, data: list[str], steps: int, device: str) -> float:
-    """Mean seconds per training step over the second half of a throw-away run of ``steps``
-    steps: the first half covers the loader's first pass, where each worker computes and
-    caches every frame's geometry for re-degradation once (a shorter probe read 0.45 s for
-    steps that took 0.47-0.53 s over 10 minutes); the mean, not the median, as slow steps
-    count in a budget too."""
-    cfg = dataclasses.replace(
-        cfg,
-        optim=dataclasses.replace(
-            cfg.optim, steps=steps, schedule="constant", restart_at=(), warmup_steps=1
-        ),
-        tensorboard=False,
-        checkpoint_every=10**6,
-    )
-    times: list[float] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        train(cfg, data, Path(tmp) / "probe", device, hooks=[lambda s: times.append(time.time())])
-    gaps = np.diff(times[len(times) // 2 :])
-    return float(np.mean(gaps)) if len(gaps) else float("nan")
+# The schedule's nominal length: with a time budget the cosine follows the minutes spent, as
+# if this many steps were spread over them; it only has to exceed the steps a run can make.
+NOMINAL_STEPS = 10**6
 
 
 def run_method(
@@ -147,69 +136,77 @@ def run_method(
     minutes: list[float],
     cycles: list[float],
     seed: int,
-    sec_per_step: float,
     splits: dict[str, list[EvalFrame]],
     out: Path,
     device: str,
+    flip: bool,
 ) -> list[dict]:
-    def step_at(m: float) -> int:
-        return max(cfg.optim.warmup_steps + 2, round(m * 60 / sec_per_step))
+    """Train ``name`` for ``max(minutes)`` minutes of training time (the trainer's
+    ``optim.time_budget_s``: evaluations not counted), cosine cycles ending at ``cycles``
+    minutes, and score it on every split at the first step past each budget."""
+    total = max(minutes)
+    cycles = sorted({c for c in cycles if c < total}) + [total]
+    w = cfg.optim.warmup_steps
 
-    cycles = [c for c in cycles if c <= max(minutes)] or [max(minutes)]
-    cycle_ends = sorted({step_at(c) for c in cycles})
-    ends = [step_at(m) for m in minutes]
+    def position(m: float) -> int:
+        return round(w + (NOMINAL_STEPS - w) * m / total)
+
     cfg = dataclasses.replace(
         cfg,
         seed=seed,
         optim=dataclasses.replace(
             cfg.optim,
-            steps=max(cycle_ends[-1], max(ends)),
-            schedule="restarts" if len(cycle_ends) > 1 else "cosine",
-            restart_at=tuple(cycle_ends[:-1]),
+            steps=NOMINAL_STEPS,
+            time_budget_s=total * 60,
+            schedule="restarts" if len(cycles) > 1 else "cosine",
+            restart_at=tuple(position(c) for c in cycles[:-1]),
         ),
         tensorboard=False,
+        checkpoint_every=10**9,  # the last step checkpoints; a kill restarts the run
     )
     rows: list[dict] = []
-    clock = {"start": time.perf_counter(), "paused": 0.0}
+    pending = sorted(minutes)
     dev = torch.device(device if device != "auto" else "cpu")
 
     def hook(state) -> None:
-        if state.step not in ends:
+        if not pending or state.train_seconds < pending[0] * 60:
             return
-        t0 = time.perf_counter()
-        trained = (t0 - clock["start"] - clock["paused"]) / 60
+        budget = pending.pop(0)
         net = state.net
         was_training = net.training
         net.eval()
-        budget = minutes[ends.index(state.step)]
         for split, frames in splits.items():
-            res = score(frames, network_predictor(net, cfg.model.fill, dev))
-            for region, mae in res.items():
-                rows.append(
-                    {
-                        "split": split,
-                        "region": region,
-                        "method": name,
-                        "minutes": budget,
-                        "seed": seed,
-                        "mae_mm": mae,
-                        "train_minutes": round(trained, 2),
-                        "step": state.step,
-                        "cycle_end": state.step in cycle_ends,
-                    }
-                )
+            variants = {name: flip, f"{name}_1pass": False} if flip else {name: False}
+            for method, f in variants.items():
+                res = score(frames, network_predictor(net, cfg.model.fill, dev, flip=f))
+                for region, mae in res.items():
+                    rows.append(
+                        {
+                            "split": split,
+                            "region": region,
+                            "method": method,
+                            "minutes": budget,
+                            "seed": seed,
+                            "mae_mm": mae,
+                            "train_minutes": round(state.train_seconds / 60, 2),
+                            "step": state.step,
+                            "cycle_end": budget in cycles,
+                        }
+                    )
         net.train(was_training)
         print(
-            f"{name} seed {seed} {budget} min (step {state.step}, {trained:.1f} min trained): "
+            f"{name} seed {seed} {budget} min (step {state.step}, "
+            f"{state.train_seconds / 60:.2f} min trained): "
             + ", ".join(
                 f"{r['split']}/{r['region']} {r['mae_mm']:.2f}"
                 for r in rows
-                if r["step"] == state.step and r["region"] in ("parts_holes", "holes")
+                if r["step"] == state.step
+                and r["method"] == name
+                and r["region"] in ("parts_holes", "holes")
             ),
             file=sys.stderr,
             flush=True,
         )
-        clock["paused"] += time.perf_counter() - t0
 
     run_dir = out / f"{name}_seed{seed}"
     shutil.rmtree(run_dir, ignore_errors=True)
@@ -278,9 +275,20 @@ def markdown(rows: list[dict], meta: dict) -> str:
         "",
         f"{meta['cpu']}, {meta['cores']} cores, torch {meta['torch']}, threads "
         f"{meta['threads']}; load average before {meta['loadavg_before']}, after "
-        f"{meta['loadavg_after']} (run alone). Network: `{meta['config']}`; seconds per step "
-        f"from the probe: {meta['sec_per_step']}. Pooled MAE in mm, mean over seeds "
-        f"{meta['seeds']} (+- half the range); classical completers are deterministic.",
+        f"{meta['loadavg_after']} (run alone). Network: `{meta['config']}`; "
+        + (
+            f"seconds per step from the probe: {meta['sec_per_step']}. "
+            if "sec_per_step" in meta
+            else "each budget is training time (the trainer's `optim.time_budget_s`). "
+        )
+        + (
+            "`network`: its prediction averaged with the mirrored frame's, as `model "
+            "predict` runs it; `network_1pass`: one pass of the same network. "
+            if meta.get("flip")
+            else ""
+        )
+        + f"Pooled MAE in mm, mean over seeds {meta['seeds']} (+- half the range); "
+        "classical completers are deterministic.",
         "",
     ]
     spent: dict[tuple[str, float], list[float]] = {}
@@ -378,7 +386,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--methods", nargs="+", default=[NETWORK, MK])
-    ap.add_argument("--probe-steps", type=int, default=60)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "learning")
@@ -389,11 +396,10 @@ def main(argv: list[str] | None = None) -> int:
         "classical scoring and every (method, seed) whose budgets are all there",
     )
     ap.add_argument(
-        "--sec-per-step",
-        nargs="*",
-        default=[],
-        metavar="METHOD=SECONDS",
-        help="use these step times instead of a probe (e.g. the earlier run's, on --resume)",
+        "--no-flip",
+        action="store_true",
+        help="score the network's single pass only (default: flip-averaged as model predict "
+        "runs it, with the single pass beside it as method network_1pass)",
     )
     ap.add_argument(
         "--report",
@@ -450,13 +456,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"classical on {split}: done", file=sys.stderr, flush=True)
     mk = load_config(TrainConfig, args.mk_config)
     configs = {NETWORK: base, MK: method_config(base, mk)}
-    given = {k: float(v) for k, v in (item.split("=", 1) for item in args.sec_per_step)}
-    meta["sec_per_step"] = {}
+    flip = not args.no_flip
+    meta["flip"] = flip
     for name in args.methods:
         cfg = configs[name]
-        sps = given[name] if name in given else probe(cfg, data, args.probe_steps, args.device)
-        meta["sec_per_step"][name] = round(sps, 3)
-        print(f"{name}: {sps:.2f} s/step", file=sys.stderr, flush=True)
         for seed in args.seeds:
             minutes = args.mk_minutes if name == MK and args.mk_minutes else args.minutes
             mine = [r for r in rows if r["method"] == name and r["seed"] == seed]
@@ -464,9 +467,13 @@ def main(argv: list[str] | None = None) -> int:
             if all((s, m) in done for s in splits for m in minutes):
                 print(f"{name} seed {seed}: kept from the earlier run", file=sys.stderr)
                 continue
-            rows = [r for r in rows if not (r["method"] == name and r["seed"] == seed)]
+            rows = [
+                r
+                for r in rows
+                if not (r["method"] in (name, f"{name}_1pass") and r["seed"] == seed)
+            ]
             rows += run_method(
-                name, cfg, data, minutes, args.cycles, seed, sps, splits, args.runs, args.device
+                name, cfg, data, minutes, args.cycles, seed, splits, args.runs, args.device, flip
             )
             args.out.mkdir(parents=True, exist_ok=True)
             (args.out / "learning.json").write_text(json.dumps(rows, indent=1))

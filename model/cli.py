@@ -10,6 +10,11 @@ from pathlib import Path
 from realdata.config import ConfigError, load_config
 from realdata.frames import FrameError
 
+NO_FLIP_HELP = (
+    "one pass of the network (default: the mean of the frame's and its mirror image's "
+    "predictions, at twice the time)"
+)
+
 
 def cmd_train(args: argparse.Namespace) -> int:
     from model.train import TrainConfig, train
@@ -30,6 +35,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         split=args.split,
         device=args.device,
         figures=args.figures,
+        flip=not args.no_flip,
     )
     print((Path(args.out) / "report.md").read_text())
     return 0 if result["frames"] else 1
@@ -44,6 +50,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
         half=args.half,
         working_width=args.working_width,
         keep_valid=not args.refine_valid,
+        flip=not args.no_flip,
     )
     summary = predict_folder(
         completer,
@@ -92,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N")
     e.add_argument("--figures", type=int, default=4, help="number of sample figures")
+    e.add_argument("--no-flip", action="store_true", help=NO_FLIP_HELP)
     e.set_defaults(func=cmd_evaluate)
     pr = sub.add_parser(
         "predict",
@@ -139,6 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="let the network change measured pixels too (default: they are kept exactly)",
     )
+    pr.add_argument("--no-flip", action="store_true", help=NO_FLIP_HELP)
     pr.set_defaults(func=cmd_predict)
     x = sub.add_parser("export", help="export to ONNX and check ONNX Runtime against PyTorch")
     x.add_argument("--checkpoint", type=Path, required=True)

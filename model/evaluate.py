@@ -105,8 +105,11 @@ def evaluate(
     device: str = "auto",
     figures: int = 4,
     baselines: tuple[str, ...] = BASELINES,
+    flip: bool = True,
 ) -> dict:
-    """Score the network of ``checkpoint`` and the classical ``baselines`` on ``split``.
+    """Score the network of ``checkpoint`` and the classical ``baselines`` on ``split``
+    (``flip``: the network's prediction averaged with its mirror image's, as ``model
+    predict`` runs it).
 
     Returns and writes ``{"split", "frames", "definitions", "methods": {name:
     MetricsAccumulator.result()}, "seconds_per_frame": {name: s}, ...}``.
@@ -114,7 +117,7 @@ def evaluate(
     data, out = Path(data), Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     completers: list[Completer] = [get_completer(b) for b in baselines]
-    completers.append(NetworkCompleter(checkpoint, device))
+    completers.append(NetworkCompleter(checkpoint, device, flip=flip))
     metrics = {c.name: MetricsAccumulator() for c in completers}
     seconds = dict.fromkeys(metrics, 0.0)
     fig_paths = []

@@ -40,6 +40,25 @@ from realdata.frames import (
 )
 
 
+def run_network(
+    net: torch.nn.Module,
+    rgb: torch.Tensor,
+    depth_fill: torch.Tensor,
+    mask: torch.Tensor,
+    flip: bool = False,
+) -> torch.Tensor:
+    """``net``'s depth (B, 1, H, W) metres for (B, 3, H, W) RGB in [0, 1], the (B, 1, H, W)
+    filled depth (metres) and validity mask; ``flip``: the mean of that and the mirrored
+    prediction for the left-right mirrored input (test-time augmentation: twice the time;
+    the networks are trained with horizontal flips, and on the learning bench it lowered the
+    part-hole MAE by about 2%)."""
+    out = net(rgb, depth_fill, mask)
+    if flip:
+        mirrored = net(rgb.flip(-1), depth_fill.flip(-1), mask.flip(-1)).flip(-1)
+        out = 0.5 * (out + mirrored)
+    return out
+
+
 class NetworkCompleter:
     """A trained :class:`DepthCompletionNet` behind the completer interface, at the pixel
     scale it was trained at.
@@ -62,6 +81,8 @@ class NetworkCompleter:
         keep_valid: return the measured depth unchanged where it is valid (> 0), the
             network's only in the holes; False = the network's everywhere (it also refines
             measured pixels, which is what ``model evaluate`` scores).
+        flip: average the prediction with that of the mirrored frame (:func:`run_network`;
+            twice the network's time).
     """
 
     name = "network"
@@ -73,8 +94,10 @@ class NetworkCompleter:
         half: bool = False,
         working_width: int | None = None,
         keep_valid: bool = False,
+        flip: bool = True,
     ):
         self.device = resolve_device(device)
+        self.flip = flip
         self.checkpoint = Path(checkpoint)
         if working_width is not None and working_width < 0:
             raise ValueError(f"working_width must be >= 0 pixels, got {working_width}")
@@ -137,7 +160,8 @@ class NetworkCompleter:
             k: v[None].to(self.device, dtype).contiguous(memory_format=torch.channels_last)
             for k, v in s.items()
         }
-        return self.net(b["rgb"], b["fill"], b["mask"])[0, 0].float().cpu().numpy()
+        out = run_network(self.net, b["rgb"], b["fill"], b["mask"], self.flip)
+        return out[0, 0].float().cpu().numpy()
 
 
 @lru_cache(maxsize=4)

@@ -85,6 +85,13 @@ class OptimConfig:
     """Gradient norm clip (0 = off)."""
     amp: bool = True
     """Mixed precision (float16 autocast + gradient scaling) on CUDA; ignored on the CPU."""
+    time_budget_s: float = 0.0
+    """Train for this many seconds of training time (steps, loader waits included;
+    evaluation, checkpoints and hooks not) instead of a step count (0 = off): the schedule
+    after warm-up follows the fraction of the budget spent, as if ``steps`` were spread evenly
+    over it (``restart_at`` on the same scale), and the run stops at the first step past the
+    budget, or at ``steps``. For learning curves at fixed minutes on machines whose speed
+    varies; a resumed run continues from the training time it had, but is not bit-exact."""
 
     def __post_init__(self):
         if self.optimizer not in OPTIMIZERS:
@@ -93,6 +100,8 @@ class OptimConfig:
             raise ValueError(f"unknown schedule {self.schedule!r} (known: {SCHEDULES})")
         if self.steps < 1 or self.batch_size < 1 or self.lr <= 0:
             raise ValueError("optim.steps, optim.batch_size and optim.lr must be positive")
+        if not (self.time_budget_s >= 0 and math.isfinite(self.time_budget_s)):
+            raise ValueError(f"optim.time_budget_s must be >= 0 seconds, got {self.time_budget_s}")
         ends = list(self.restart_at)
         if ends and self.schedule != "restarts":
             raise ValueError("optim.restart_at is set but optim.schedule is not 'restarts'")
@@ -178,7 +187,7 @@ def resolve_device(name: str) -> torch.device:
     return dev
 
 
-def _lr_factor(step: int, cfg: OptimConfig) -> float:
+def _lr_factor(step: float, cfg: OptimConfig) -> float:
     if step < cfg.warmup_steps:
         return (step + 1) / cfg.warmup_steps
     if cfg.schedule == "constant":
@@ -195,6 +204,15 @@ def _lr_factor(step: int, cfg: OptimConfig) -> float:
             start = e
     t = (step - start) / max(1, end - start)
     return 0.5 * (1.0 + math.cos(math.pi * min(1.0, t)))
+
+
+def _schedule_position(step: int, seconds: float, cfg: OptimConfig) -> float:
+    """Where the schedule is: ``step``, or with a time budget, after warm-up, the fraction of
+    the budget spent mapped onto the steps after warm-up."""
+    if cfg.time_budget_s <= 0 or step < cfg.warmup_steps:
+        return step
+    frac = min(1.0, seconds / cfg.time_budget_s)
+    return cfg.warmup_steps + frac * max(0, cfg.steps - cfg.warmup_steps)
 
 
 def _atomic_save(obj: dict, path: Path) -> None:
@@ -331,6 +349,8 @@ class TrainState:
     bad_evals: int = 0
     stop: bool = False
     history: list[dict] = field(default_factory=list)
+    train_seconds: float = 0.0
+    """Training time so far (steps and loader waits; not evaluation, checkpoints, hooks)."""
 
 
 Hook = Callable[[TrainState], None]
@@ -413,6 +433,7 @@ def train(
         state.best_score = float(ckpt["best_score"])
         state.best_step = int(ckpt["best_step"])
         state.bad_evals = int(ckpt["bad_evals"])
+        state.train_seconds = float(ckpt.get("train_seconds", 0.0))
         if d.main:
             print(f"resuming {ckpt_path} at step {state.step}", file=sys.stderr)
             _truncate_jsonl(out / "log.jsonl", state.step)
@@ -435,6 +456,7 @@ def train(
             "best_score": state.best_score,
             "best_step": state.best_step,
             "bad_evals": state.bad_evals,
+            "train_seconds": state.train_seconds,
             "model_config": to_dict(cfg.model),
             "train_config": to_dict(cfg),
             "pixel_scale": pixel_scale,
@@ -462,9 +484,15 @@ def train(
     all_hooks = list(hooks or [])
     log = open(out / "log.jsonl", "a") if d.main else None
     net.train()
+    timed = cfg.optim.time_budget_s > 0
     t0, done, first = time.perf_counter(), 0, None
+    t_iter = t0
     try:
         for batch in loader:
+            if timed:  # the schedule follows the training time spent
+                pos = _schedule_position(state.step, state.train_seconds, cfg.optim)
+                for g in opt.param_groups:
+                    g["lr"] = cfg.optim.lr * _lr_factor(pos, cfg.optim)
             batch = {k: v.to(dev, non_blocking=True) for k, v in batch.items()}
             with torch.autocast(dev.type, dtype=torch.float16, enabled=use_amp):
                 outp = model(batch["rgb"], batch["fill"], batch["mask"], all_outputs=True)
@@ -482,12 +510,14 @@ def train(
                 torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.optim.grad_clip)
             scaler.step(opt)
             scaler.update()
+            lr_used = opt.param_groups[0]["lr"]
             sched.step()
             state.step += 1
             done += 1
             state.loss, *term_values = _mean_over_ranks([loss, *terms.values()], d)
             state.terms = dict(zip(terms, term_values, strict=True))
-            state.lr = sched.get_last_lr()[0]
+            state.lr = lr_used if timed else sched.get_last_lr()[0]
+            state.train_seconds += time.perf_counter() - t_iter
             first = state.loss if first is None else first
             if d.main:
                 record = {"step": state.step, "loss": state.loss, "lr": state.lr}
@@ -497,7 +527,7 @@ def train(
                     tb.scalars(state.step, {"train/loss": state.loss, "train/lr": state.lr})
                     tb.scalars(state.step, {f"train/{k}": v for k, v in state.terms.items()})
                 progress.update(state, (time.perf_counter() - t0) / done)
-            last = state.step == stop
+            last = state.step == stop or (timed and _budget_spent(state, d, dev))
             if (cfg.eval.every and state.step % cfg.eval.every == 0) or last:
                 _evaluate_and_track(state, evaluator, tb, checkpoint, out, net, d, dev)
             if d.main and (state.step % cfg.checkpoint_every == 0 or last or state.stop):
@@ -511,6 +541,9 @@ def train(
                 if d.main:
                     print(f"early stop at step {state.step}", file=sys.stderr)
                 break
+            if last:
+                break
+            t_iter = time.perf_counter()
     finally:
         if log is not None:
             log.close()
@@ -528,11 +561,20 @@ def train(
         "first_loss": first,
         "last_loss": state.loss if done else None,
         "seconds_per_step": (time.perf_counter() - t0) / max(done, 1),
+        "train_seconds": state.train_seconds,
         "checkpoint": str(ckpt_path),
         "best_score": state.best_score,
         "best_step": state.best_step,
         "early_stopped": state.stop,
     }
+
+
+def _budget_spent(state: TrainState, d: Dist, dev: torch.device) -> bool:
+    """Whether the time budget is spent, as rank 0 measured it (all ranks stop together)."""
+    spent = torch.tensor([float(state.train_seconds >= state.cfg.optim.time_budget_s)], device=dev)
+    if d.world_size > 1:
+        dist.broadcast(spent, 0)
+    return bool(spent.item())
 
 
 def make_optimizer(cfg: OptimConfig, net: torch.nn.Module) -> torch.optim.Optimizer:
@@ -739,11 +781,14 @@ class _Progress:
         s = state.step
         if not self.tty and s % self.every and s != self.total:
             return
-        frac = s / self.total
+        budget = state.cfg.optim.time_budget_s
+        frac = min(1.0, state.train_seconds / budget) if budget > 0 else s / self.total
         bar = "#" * int(frac * 24) + "." * (24 - int(frac * 24))
-        eta = sec_per_step * (self.total - s)
+        eta = budget - state.train_seconds if budget > 0 else sec_per_step * (self.total - s)
+        eta = max(0.0, eta)
+        done = f"{state.train_seconds / 60:.1f}/{budget / 60:.1f} min" if budget > 0 else ""
         line = (
-            f"[{bar}] {s}/{self.total} loss {state.loss * 1000:.2f} mm lr {state.lr:.2e} "
+            f"[{bar}] {s}/{self.total} {done} loss {state.loss * 1000:.2f} mm lr {state.lr:.2e} "
             f"{sec_per_step:.2f} s/step ETA {int(eta // 60)}m{int(eta % 60):02d}s"
         )
         end = "\n" if (not self.tty or s == self.total) else ""

@@ -63,7 +63,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_import(args: argparse.Namespace) -> int:
-    """Import real captures (capture layout, RealSense dumps, ClearGrasp, .bag)."""
+    """Import real captures (capture layout, RealSense dumps, ClearGrasp, .bag, a files spec)."""
     from realdata.importers import import_capture_layout
 
     try:
@@ -94,7 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     from realdata.importers import LAYOUTS
 
     im = sub.add_parser("import", help=cmd_import.__doc__)
-    im.add_argument("src", type=Path, help="capture folder, dump folder or .bag file")
+    im.add_argument(
+        "src", type=Path, help="capture folder, dump folder, .bag file or files spec (YAML)"
+    )
     im.add_argument("--layout", choices=LAYOUTS, required=True, help="how src is laid out")
     im.add_argument("--out", type=Path, required=True, help="frame-format dataset to write")
     im.add_argument("--name", default="", help="dataset name (default: src's name)")

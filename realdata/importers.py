@@ -22,6 +22,9 @@ fields ``width, height, ppx, ppy, fx, fy``, at the top level or under ``"color"`
 (the measured depth, metres) and ``<n>-opaque-depth-img.exr`` (the same scene with opaque
 objects: the truth); one scene per folder.
 
+``files`` (any folder layout and depth encoding, described by a YAML spec: see
+:mod:`realdata.import_spec`; ``SRC`` is the spec file).
+
 ``bag`` (a RealSense recording: ``.bag``, or ``.db3`` as librealsense >= 2.56 records):
 read with ``pyrealsense2`` (the optional ``bag`` extra), depth aligned to colour, every
 ``--every``-th frame pair.
@@ -47,7 +50,7 @@ import yaml
 from realdata.camera import CameraInfo, Intrinsics
 from realdata.frames import SYNTHETIC_DEPTH_SCALE, DatasetWriter, FrameError, write_frame_files
 
-LAYOUTS = ("capture", "realsense", "cleargrasp", "bag")
+LAYOUTS = ("capture", "realsense", "cleargrasp", "bag", "files")
 
 
 @dataclass
@@ -63,6 +66,8 @@ class RawView:
     T_world_cam: np.ndarray
     depth_scale: float
     source: str
+    sensor: dict | None = None
+    """Free-form sensor description, stored in ``camera.json``'s ``sensor``."""
 
 
 def check_depth_units(
@@ -88,7 +93,7 @@ def check_depth_units(
         )
 
 
-def _read_rgb(path: Path) -> np.ndarray:
+def read_rgb(path: Path) -> np.ndarray:
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if img is None:
         raise FrameError(path, "colour image missing or not readable")
@@ -175,7 +180,7 @@ def iter_capture(src: Path) -> Iterator[RawView]:
             meta = json.loads(ipath.read_text())
             if "depth_scale" not in meta:
                 raise FrameError(ipath, "no depth_scale (metres per uint16 unit, e.g. 0.001)")
-            rgb = _read_rgb(cam / "rgb.png")
+            rgb = read_rgb(cam / "rgb.png")
             depth = _read_depth_png(cam / "depth.png", float(meta["depth_scale"]))
             intr = _intrinsics_from(meta, ipath, rgb.shape[1], rgb.shape[0])
             if depth.shape != rgb.shape[:2]:
@@ -236,7 +241,7 @@ def iter_realsense(src: Path) -> Iterator[RawView]:
                 folder, "no color_<n>.png / depth_<n>.png (or *_Color.png / *_Depth.png) pairs"
             )
         for k, (_key, cpath, dpath) in enumerate(sorted(pairs, key=lambda t: _natural(t[0]))):
-            rgb = _read_rgb(cpath)
+            rgb = read_rgb(cpath)
             depth = _read_depth_png(dpath, scale)
             if depth.shape != rgb.shape[:2]:
                 raise FrameError(
@@ -267,7 +272,7 @@ def iter_cleargrasp(src: Path) -> Iterator[RawView]:
             folder.glob("*-transparent-rgb-img.jpg"), key=lambda p: _natural(p.name)
         ):
             stem = cpath.name[: -len("-transparent-rgb-img.jpg")]
-            rgb = _read_rgb(cpath)
+            rgb = read_rgb(cpath)
             raw = read_exr_depth(folder / f"{stem}-transparent-depth-img.exr")
             gt = read_exr_depth(folder / f"{stem}-opaque-depth-img.exr")
             for d, name in ((raw, "transparent"), (gt, "opaque")):
@@ -377,7 +382,7 @@ def import_views(
             v.intrinsics,
             v.T_world_cam,
             scale,
-            {"source": v.source, "has_truth": v.depth_gt is not None},
+            {**(v.sensor or {}), "source": v.source, "has_truth": v.depth_gt is not None},
         )
         writer.add(
             [
@@ -396,6 +401,12 @@ def import_views(
         )
         n += 1
     return n
+
+
+def _iter_spec(src: Path) -> Iterator[RawView]:
+    from realdata.import_spec import iter_spec  # it builds on this module's readers
+
+    return iter_spec(src)
 
 
 def import_capture_layout(
@@ -417,5 +428,6 @@ def import_capture_layout(
         "realsense": lambda: iter_realsense(src),
         "cleargrasp": lambda: iter_cleargrasp(src),
         "bag": lambda: iter_bag(src, every),
+        "files": lambda: _iter_spec(src),
     }[layout]()
     return import_views(it, out, name or src.stem, val_fraction)

@@ -95,7 +95,8 @@ def test_a_frame_from_another_camera_runs_at_the_training_pixel_scale(checkpoint
     seen = []
     c.net.register_forward_hook(lambda m, args, out: seen.append(tuple(args[0].shape[-2:])))
     out = c.complete(rgb, raw, None)
-    assert seen == [(48, 64)] and out.shape == raw.shape and out.dtype == np.float32
+    # two passes (the frame and its mirror image), both at the training scale
+    assert seen == [(48, 64)] * 2 and out.shape == raw.shape and out.dtype == np.float32
     np.testing.assert_array_equal(out[raw > 0], raw[raw > 0])  # measured pixels kept exactly
     assert (out[raw == 0] > 0).all()
     # the network at native resolution gives a different answer in the holes
@@ -109,7 +110,7 @@ def test_a_frame_from_another_camera_runs_at_the_training_pixel_scale(checkpoint
     assert cam.scale(128, None) == pytest.approx(0.5)
     seen.clear()
     cam.net.register_forward_hook(lambda m, args, out: seen.append(tuple(args[0].shape[-2:])))
-    assert cam.complete(rgb, raw, camera).shape == raw.shape and seen == [(24, 32)]
+    assert cam.complete(rgb, raw, camera).shape == raw.shape and seen == [(24, 32)] * 2
     with pytest.raises(ValueError, match="working_width"):
         NetworkCompleter(checkpoint, "cpu", working_width=-1)
 
@@ -183,3 +184,21 @@ def test_onnx_export_matches_pytorch_within_1e4_m(checkpoint, tmp_path):
     (got,) = ort.InferenceSession(str(onnx_path)).run(["depth"], feeds)
     ref = NetworkCompleter(checkpoint, "cpu").complete(rgb, raw, None)
     assert np.abs(got[0, 0] - ref).max() <= 1e-4
+
+
+def test_flip_averaging_makes_the_network_mirror_equivariant(checkpoint):
+    from model.inference import run_network
+    from model.train import load_network
+
+    net = load_network(checkpoint).eval()
+    g = torch.Generator().manual_seed(0)
+    rgb, fill = torch.rand(1, 3, 32, 48, generator=g), 0.5 + torch.rand(1, 1, 32, 48, generator=g)
+    mask = (torch.rand(1, 1, 32, 48, generator=g) > 0.2).float()
+    with torch.no_grad():
+        one = run_network(net, rgb, fill, mask)
+        one_m = run_network(net, rgb.flip(-1), fill.flip(-1), mask.flip(-1)).flip(-1)
+        avg = run_network(net, rgb, fill, mask, flip=True)
+        avg_m = run_network(net, rgb.flip(-1), fill.flip(-1), mask.flip(-1), flip=True).flip(-1)
+    assert (one - one_m).abs().max() > 1e-5  # one pass is not mirror-equivariant
+    torch.testing.assert_close(avg, avg_m, atol=1e-6, rtol=0)  # the mean of both is
+    torch.testing.assert_close(avg, 0.5 * (one + one_m), atol=1e-6, rtol=0)

@@ -175,3 +175,27 @@ def test_parts_region_without_parts_falls_back_to_holes_with_a_warning(
     evals = read_log(tmp_path / "run", "eval.jsonl")
     assert all(e["region"] == "holes" and np.isfinite(e["score"]) for e in evals)
     assert (tmp_path / "run" / "checkpoints" / "best.pt").is_file()
+
+
+def test_time_budget_drives_the_schedule_and_the_stop(toy_dataset, tmp_path):
+    import time
+
+    from model.network import ModelConfig
+
+    cfg = TrainConfig(
+        model=ModelConfig(width=0.25),
+        optim=OptimConfig(steps=10**5, batch_size=2, lr=1e-3, warmup_steps=2, time_budget_s=3.0),
+        tensorboard=False,
+        checkpoint_every=10**6,
+    )
+    t0 = time.perf_counter()
+    summary = train(cfg, toy_dataset, tmp_path / "run", "cpu", hooks=[lambda s: time.sleep(0.2)])
+    wall = time.perf_counter() - t0
+    steps, spent = summary["step"], summary["train_seconds"]
+    assert 3 < steps < 10**5 and 3.0 <= spent < 3.0 + spent / (steps - 1) * 2
+    assert wall > spent + 0.2 * steps  # hooks (like evaluations) are not training time
+    lrs = [r["lr"] for r in read_log(tmp_path / "run")]
+    assert lrs[0] < lrs[1] and max(lrs) <= 1e-3
+    after = lrs[cfg.optim.warmup_steps :]
+    assert all(b <= a for a, b in zip(after, after[1:], strict=False))  # cosine over the time
+    assert after[-1] < 0.2e-3  # the budget's end is the cosine's end

@@ -1,0 +1,232 @@
+"""Real-sensor benchmark: the network against every classical completer on real frames.
+
+    .venv/bin/python bench/real_set.py --out DATA/real          # builds the sets (once)
+    .venv/bin/python bench/real.py --sets DATA/real --checkpoint CKPT [--out bench/results]
+
+Scores on the two sets of ``bench/real_set.py``, both made by real sensors only:
+``transfer`` (real hole masks of one sensor laid over the valid depth of another sensor's
+frame; truth = that frame's own depth) and ``sevenscenes_fused`` (7-Scenes Kinect frames;
+truth = the TSDF fusion of the six views, scored in each frame's own holes). The network
+runs as ``model predict`` does (its training pixel scale, by the ratio of focal lengths;
+measured pixels kept), each frame's time is measured in the same run as the classical fills.
+
+Writes ``real.json`` (rows ``{"sensor", "frame", "region", "method", "mae_mm"}`` with the
+frame's ``seconds`` and scored ``pixels``), ``real_meta.json``, ``real.md`` (MAE per sensor,
+pooled over the frame's pixels, and the times of the 1280x720 D435 frame) and, from the D415
+frame's own holes, ``docs/real_d415.png`` (RGB, measured depth, joint bilateral, network).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.machine import cpu_model  # noqa: E402
+from model.completers import get_completer  # noqa: E402
+from model.evaluate import BASELINES, colorize_depth  # noqa: E402
+from model.inference import NetworkCompleter  # noqa: E402
+from model.plots import save_rgb  # noqa: E402
+from realdata.frames import Frame, iter_frames, report_broken_frame  # noqa: E402
+
+SETS = ("transfer", "sevenscenes_fused")
+CLASSICAL = tuple(m for m in BASELINES if m != "input")
+NETWORK = "network"
+
+
+def scored(frame: Frame) -> np.ndarray:
+    """(H, W) bool: the frame's holes that have truth."""
+    return (frame.depth_raw <= 0) & (frame.depth_gt > 0)
+
+
+def sensor_of(frame: Frame, set_name: str) -> str:
+    s = frame.camera.sensor
+    return str(s.get("model") or s.get("sensor") or set_name)
+
+
+def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[dict], dict]:
+    torch.set_num_threads(threads)
+    completers = {m: get_completer(m) for m in CLASSICAL}
+    net = NetworkCompleter(checkpoint, device, keep_valid=True)
+    rows: list[dict] = []
+    figure: dict = {}
+    for set_name in SETS:
+        root = sets / set_name
+        if not (root / "frames.jsonl").is_file():
+            print(f"{root}: not built (bench/real_set.py); left out", file=sys.stderr)
+            continue
+        for f in iter_frames(root, on_error=report_broken_frame):
+            mask = scored(f)
+            if not mask.any():
+                print(f"{set_name}/{f.record.id}: no scored hole pixels; left out", file=sys.stderr)
+                continue
+            sensor = sensor_of(f, set_name)
+            preds = {}
+            for name, c in [*completers.items(), (NETWORK, net)]:
+                t0 = time.perf_counter()
+                preds[name] = c.complete(f.rgb, f.depth_raw, f.camera)
+                dt = time.perf_counter() - t0
+                err = np.abs(preds[name][mask] - f.depth_gt[mask])
+                rows.append(
+                    {
+                        "set": set_name,
+                        "sensor": sensor,
+                        "frame": f.record.id,
+                        "region": "holes",
+                        "method": name,
+                        "mae_mm": float(err.mean() * 1000),
+                        "pixels": int(mask.sum()),
+                        "seconds": round(dt, 4),
+                        "size": [f.rgb.shape[1], f.rgb.shape[0]],
+                    }
+                )
+            print(f"{set_name}/{f.record.id} ({sensor}): done", file=sys.stderr, flush=True)
+    d415 = sets / "imported" / "d415"
+    if (d415 / "frames.jsonl").is_file():
+        f = next(iter_frames(d415))
+        figure = {
+            "frame": f,
+            "joint_bilateral": completers["joint_bilateral"].complete(f.rgb, f.depth_raw, f.camera),
+            NETWORK: net.complete(f.rgb, f.depth_raw, f.camera),
+        }
+    meta = {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+        "checkpoint": str(checkpoint),
+        "network_scale": net.train_fx
+        and {"train_fx": net.train_fx, "train_width": net.train_width},
+        "figure": figure,
+    }
+    return rows, meta
+
+
+def pooled(rows: list[dict]) -> dict[tuple[str, str], float]:
+    """(sensor, method) -> MAE in mm pooled over the scored pixels of its frames."""
+    acc: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0])
+    for r in rows:
+        a = acc[(r["sensor"], r["method"])]
+        a[0] += r["mae_mm"] * r["pixels"]
+        a[1] += r["pixels"]
+    return {k: s / n for k, (s, n) in acc.items()}
+
+
+def markdown(rows: list[dict], meta: dict) -> str:
+    methods = [*CLASSICAL, NETWORK]
+    p = pooled(rows)
+    lines = [
+        "# Real sensors: completion of real holes",
+        "",
+        f"`{meta['command']}`",
+        "",
+        f"{meta['cpu']}, {meta['cores']} cores, torch {meta['torch']}, threads "
+        f"{meta['threads']}; load average before {meta['loadavg_before']}, after "
+        f"{meta['loadavg_after']}. Network: `{meta['checkpoint']}` (as `model predict` runs "
+        "it: at its training pixel scale, measured pixels kept). MAE in mm over the scored "
+        "hole pixels, pooled over each sensor's frames; **bold** = best.",
+        "",
+    ]
+    for set_name, title in (
+        ("transfer", "Hole transfer (truth: the sensor's own depth under another sensor's holes)"),
+        ("sevenscenes_fused", "7-Scenes, truth from TSDF fusion of 6 views, the frames' own holes"),
+    ):
+        mine = [r for r in rows if r["set"] == set_name]
+        if not mine:
+            continue
+        sensors = sorted({r["sensor"] for r in mine})
+        lines += [
+            f"## {title}",
+            "",
+            "| sensor | frames | " + " | ".join(methods) + " | network / best classical |",
+        ]
+        lines.append("|---|---:|" + "---:|" * (len(methods) + 1))
+        q = pooled(mine)
+        for s in sensors:
+            vals = {m: q[(s, m)] for m in methods if (s, m) in q}
+            best = min(vals.values())
+            best_classical = min(v for m, v in vals.items() if m != NETWORK)
+            frames = len({r["frame"] for r in mine if r["sensor"] == s})
+            cells = [f"**{vals[m]:.2f}**" if vals[m] == best else f"{vals[m]:.2f}" for m in methods]
+            ratio = vals[NETWORK] / best_classical
+            lines.append(f"| {s} | {frames} | " + " | ".join(cells) + f" | {ratio:.2f} |")
+        lines.append("")
+    del p
+    big = [r for r in rows if r["size"] == [1280, 720]]
+    if big:
+        t = defaultdict(list)
+        for r in big:
+            t[r["method"]].append(r["seconds"])
+        jb = float(np.median(t["joint_bilateral"]))
+        lines += [
+            "## Time for a 1280x720 frame (RealSense D435), in the same run",
+            "",
+            "| method | seconds (median) | / joint bilateral |",
+            "|---|---:|---:|",
+        ]
+        lines += [
+            f"| {m} | {np.median(v):.3f} | {np.median(v) / jb:.2f} |" for m, v in sorted(t.items())
+        ]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def d415_figure(fig: dict, path: Path) -> None:
+    f = fig["frame"]
+    valid = f.depth_raw[f.depth_raw > 0]
+    lo, hi = np.percentile(valid, 1), np.percentile(valid, 99)
+    panels = [f.rgb, colorize_depth(f.depth_raw, lo, hi)]
+    panels += [colorize_depth(fig[k], lo, hi) for k in ("joint_bilateral", NETWORK)]
+    labels = ["RGB (D415)", "measured depth", "joint bilateral", "network"]
+    out = []
+    for img, text in zip(panels, labels, strict=True):
+        img = np.ascontiguousarray(img)
+        cv2.putText(img, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2)
+        out.append(img)
+    grid = np.concatenate([np.concatenate(out[:2], 1), np.concatenate(out[2:], 1)], 0)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_rgb(path, grid)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sets", type=Path, required=True, help="bench/real_set.py's --out")
+    ap.add_argument("--checkpoint", type=Path, required=True)
+    ap.add_argument("--out", type=Path, default=Path("bench/results"))
+    ap.add_argument("--figure", type=Path, default=Path("docs/real_d415.png"))
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args(argv)
+    before = [round(x, 2) for x in os.getloadavg()]
+    rows, meta = run(args.sets, args.checkpoint, args.device, args.threads)
+    if not rows:
+        print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
+        return 2
+    fig = meta.pop("figure")
+    meta.update(
+        command="python bench/real.py " + " ".join(argv or sys.argv[1:]),
+        loadavg_before=before,
+        loadavg_after=[round(x, 2) for x in os.getloadavg()],
+    )
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "real.json").write_text(json.dumps(rows, indent=1))
+    (args.out / "real_meta.json").write_text(json.dumps(meta, indent=1, default=str))
+    (args.out / "real.md").write_text(markdown(rows, meta))
+    if fig:
+        d415_figure(fig, args.figure)
+    print((args.out / "real.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
