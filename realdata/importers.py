@@ -48,7 +48,13 @@ import numpy as np
 import yaml
 
 from realdata.camera import CameraInfo, Intrinsics
-from realdata.frames import SYNTHETIC_DEPTH_SCALE, DatasetWriter, FrameError, write_frame_files
+from realdata.frames import (
+    SYNTHETIC_DEPTH_SCALE,
+    DatasetWriter,
+    FrameError,
+    atomic_write_json,
+    write_frame_files,
+)
 
 LAYOUTS = ("capture", "realsense", "cleargrasp", "bag", "files")
 
@@ -68,6 +74,8 @@ class RawView:
     source: str
     sensor: dict | None = None
     """Free-form sensor description, stored in ``camera.json``'s ``sensor``."""
+    extras: dict[str, np.ndarray] | None = None
+    """Optional images of the frame format (``material`` ids of a capture's mask)."""
 
 
 def check_depth_units(
@@ -201,7 +209,20 @@ def iter_capture(src: Path) -> Iterator[RawView]:
                 _pose(pose, pose_path if pose_path.exists() else rig_path),
                 float(meta["depth_scale"]),
                 str(cam),
+                extras=_material_mask(cam / "material.png", depth.shape),
             )
+
+
+def _material_mask(path: Path, shape: tuple[int, int]) -> dict[str, np.ndarray] | None:
+    """``{"material": ids}`` from an optional mask PNG (8/16-bit ids, 0 = unknown)."""
+    if not path.exists():
+        return None
+    ids = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if ids is None or ids.ndim != 2 or ids.dtype not in (np.uint8, np.uint16):
+        raise FrameError(path, "material mask must be a single-channel 8- or 16-bit PNG of ids")
+    if ids.shape != shape:
+        raise FrameError(path, f"material mask {ids.shape} does not match the depth {shape}")
+    return {"material": ids.astype(np.uint16)}
 
 
 _RS_PAIRS = (
@@ -396,6 +417,7 @@ def import_views(
                     depth_raw=v.depth_raw,
                     depth_gt=gt,
                     camera=camera,
+                    extras=v.extras,
                 )
             ]
         )
@@ -430,4 +452,11 @@ def import_capture_layout(
         "bag": lambda: iter_bag(src, every),
         "files": lambda: _iter_spec(src),
     }[layout]()
-    return import_views(it, out, name or src.stem, val_fraction)
+    n = import_views(it, out, name or src.stem, val_fraction)
+    legend = src / "materials.json" if src.is_dir() else None
+    if legend is not None and legend.is_file():  # read by synth tune with the material masks
+        try:
+            atomic_write_json(Path(out) / "materials.json", json.loads(legend.read_text()))
+        except ValueError as err:
+            raise FrameError(legend, f"not valid JSON: {err}") from err
+    return n

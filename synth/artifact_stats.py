@@ -3,8 +3,9 @@
 For a set of (measured, truth) frames, pooled over all their pixels with valid truth:
 
 - hole rate (measured == 0) by truth depth, by incidence angle (between the view ray and the
-  surface normal), by material id and by distance to the nearest depth discontinuity of the
-  truth;
+  surface normal), by material id (also over the pixels of a known material that have no
+  truth: ``StatsConfig.count_missing_truth``) and by distance to the nearest depth
+  discontinuity of the truth;
 - the signed error ``(measured - truth) / z^2`` where both are valid, by truth depth, as
   quantiles (5, 25, 50, 75, 95 %); dividing by ``z^2`` makes a stereo camera's spread the
   same in every bin (``sigma_z = z^2 s / (f B)``), in mm per m^2.
@@ -56,6 +57,11 @@ class StatsConfig:
     max_error_rel: float = 0.1
     """Errors beyond this fraction of the depth are outliers: counted in the quantiles as
     clipped to it."""
+    count_missing_truth: bool = True
+    """Count the pixels of a known material (id > 0) that have no truth in the ``material``
+    hole rates too: on real captures the fused truth is missing exactly where every view lost
+    the metal, and leaving those pixels out makes metal hole rates come out low. (The model
+    reports nothing where there is no truth, so they are holes on the simulated side.)"""
 
 
 @dataclass(frozen=True)
@@ -64,13 +70,17 @@ class FrameBins:
 
     Attributes:
         valid: (H, W) bool, truth > 0.
-        keys: family -> (N,) int64 bin key of each valid pixel (row-major order).
+        keys: family -> (N,) int64 bin key of each valid pixel (row-major order); for
+            ``material``, of each ``footprint`` pixel.
         truth: (N,) float32 true depth of the valid pixels, metres.
+        footprint: (H, W) bool, the pixels of the ``material`` family: ``valid`` plus, with
+            ``StatsConfig.count_missing_truth``, the pixels of a known material without truth.
     """
 
     valid: np.ndarray
     keys: dict[str, np.ndarray]
     truth: np.ndarray
+    footprint: np.ndarray | None = None
 
 
 def frame_bins(
@@ -92,14 +102,18 @@ def frame_bins(
     edge = discontinuities(truth, cfg.edge_threshold_rel)
     dist = cv2.distanceTransform((~edge).astype(np.uint8), cv2.DIST_L2, 3)
     mat = material if material is not None else np.zeros(truth.shape, np.int64)
+    footprint = valid | (mat > 0) if cfg.count_missing_truth else valid
     keys = {
         "depth": np.digitize(truth[valid], cfg.depth_bins_m) - 1,
         "angle": np.digitize(angle[valid], cfg.angle_bins_deg) - 1,
-        "material": mat[valid].astype(np.int64),
+        "material": mat[footprint].astype(np.int64),
         "edge": np.digitize(dist[valid], cfg.edge_bins_px) - 1,
     }
     return FrameBins(
-        valid, {k: v.astype(np.int64) for k, v in keys.items()}, truth[valid].astype(np.float32)
+        valid,
+        {k: v.astype(np.int64) for k, v in keys.items()},
+        truth[valid].astype(np.float32),
+        footprint,
     )
 
 
@@ -121,8 +135,10 @@ class ArtifactStats:
         """Pool one frame's (H, W) measured depth (m, 0 = hole) over its precomputed bins."""
         m = measured[bins.valid]
         hole = m <= 0
+        footprint = bins.valid if bins.footprint is None else bins.footprint
         for fam, k in bins.keys.items():
-            for b, n, h in zip(*_bincount_pairs(k, hole), strict=True):
+            flags = (measured[footprint] <= 0) if fam == "material" else hole
+            for b, n, h in zip(*_bincount_pairs(k, flags), strict=True):
                 self.count[fam][b] = self.count[fam].get(b, 0) + n
                 self.holes[fam][b] = self.holes[fam].get(b, 0) + h
         ok = ~hole

@@ -17,6 +17,7 @@ Frames without material information are treated as ``assume_metallic`` /
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 import time
 from dataclasses import dataclass, field
@@ -69,6 +70,16 @@ TUNABLE: dict[str, tuple[float, float]] = {
 }
 """Parameters ``synth tune`` can fit, with their default search bounds (their units are in
 :class:`~synth.artifacts.parametric.ParametricConfig`)."""
+
+METAL_ONLY = (
+    "specular_lobe_deg",
+    "specular_dropout",
+    "smooth_metal_dropout",
+    "smooth_metal_roughness",
+    "dent_weight",
+)
+"""Parameters that act on metallic pixels only: a target without metal pixels (no material
+passes, no material masks, ``assume_metallic`` 0) cannot identify them."""
 
 
 @dataclass(frozen=True)
@@ -166,10 +177,18 @@ def target_frame(
     instance = f.extras.get("instance", np.zeros((h, w), np.uint16))
     material = f.extras.get("material")
     sensor = None
+    legend = _materials_legend(root)
     if spec is not None and "instance" in f.extras:
         _, metallic, rough = surface_maps(spec, instance, truth)
         views = [v.name for v in spec.views]
         sensor = sensor_view(spec, views.index(rec.view)) if rec.view in views else None
+    elif material is not None and legend:
+        metallic = np.full((h, w), cfg.assume_metallic, np.float32)
+        rough = np.full((h, w), cfg.assume_roughness, np.float32)
+        for mid, props in legend.items():
+            sel = material == mid
+            metallic[sel] = props["metallic"]
+            rough[sel] = props["roughness"]
     else:
         metallic = np.full((h, w), cfg.assume_metallic, np.float32)
         rough = np.full((h, w), cfg.assume_roughness, np.float32)
@@ -179,6 +198,24 @@ def target_frame(
     passes = GeometryPasses(truth, n.astype(np.float32), instance, metallic, rough)
     bins = frame_bins(truth, n, material, intr, cfg.stats)
     return TargetFrame(rec.id, passes, sensor, f.depth_raw.astype(np.float32), bins)
+
+
+def _materials_legend(root: Path) -> dict[int, dict[str, float]]:
+    """``root/materials.json`` of a real capture with material masks: ``{id: {"metallic",
+    "roughness"}}`` (ids of its ``material`` images, 0 = unknown); {} without one."""
+    path = root / "materials.json"
+    if not path.is_file():
+        return {}
+    try:
+        raw = json.loads(path.read_text())
+        return {
+            int(k): {"metallic": float(v["metallic"]), "roughness": float(v["roughness"])}
+            for k, v in raw.items()
+        }
+    except (ValueError, KeyError, TypeError) as err:
+        raise FrameError(
+            path, f"must map material ids to {{metallic, roughness}} in [0, 1]: {err}"
+        ) from err
 
 
 def iter_target(root: str | Path, cfg: TuneConfig, recs: list[FrameRecord] | None = None):
@@ -240,7 +277,24 @@ def tune(
     """Fit ``cfg.params`` of ``base`` to the target; returns the tuned config and the record
     (distances, statistics before and after, evaluations, seconds)."""
     target = target_summary(frames, cfg.stats)
-    names = cfg.params
+    has_metal = any((f.passes.metallic > 0).any() for f in frames)
+    unidentified = {
+        n: {
+            "value": getattr(base, n),
+            "reason": "no metal pixels in the target (no material passes or material masks, "
+            "assume_metallic 0): kept at the start config's value",
+        }
+        for n in cfg.params
+        if n in METAL_ONLY and not has_metal
+    }
+    names = tuple(n for n in cfg.params if n not in unidentified)
+    for n in unidentified:
+        print(f"  {n}: not identifiable without metal pixels; kept at {getattr(base, n)}", file=log)
+    if not names:
+        raise ValueError(
+            f"none of {list(cfg.params)} can be identified on this target (no metal pixels): "
+            "add material masks to the capture or tune other parameters"
+        )
     bounds = [cfg.bounds_of(n) for n in names]
     x0 = [
         float(np.clip(getattr(base, n), lo, hi)) for n, (lo, hi) in zip(names, bounds, strict=True)
@@ -288,6 +342,7 @@ def tune(
         "target": target,
         "before": before_stats,
         "after": after_stats,
+        "unidentified": unidentified,
         "evaluations": evals["n"],
         "seconds": time.perf_counter() - t0,
         "frames": [f.id for f in frames],
@@ -383,6 +438,11 @@ def report_markdown(record: dict, target: str, figure: str) -> str:
     lines += ["", "| parameter | before | after | bounds |", "|---|---:|---:|---|"]
     for n, p in record["params"].items():
         lines.append(f"| {n} | {p['before']:.4g} | {p['after']:.4g} | {p['bounds']} |")
+    if record.get("unidentified"):
+        lines += ["", "Not identified on this target, kept at their start values:", ""]
+        lines += [
+            f"- `{n}` = {u['value']:.4g}: {u['reason']}" for n, u in record["unidentified"].items()
+        ]
     lines += [
         "",
         f"![target vs simulated statistics]({figure})",

@@ -35,6 +35,7 @@ from realdata.calibration import (
 )
 from realdata.camera import Intrinsics, look_at
 from realdata.config import ConfigError
+from realdata.frames import iter_frames
 
 ROOT = Path(__file__).resolve().parents[2]
 BOARD_YAML = ROOT / "configs" / "boards" / "apriltag_36h11_4x3.yaml"
@@ -295,3 +296,65 @@ def test_cli_board_writes_png(tmp_path, capsys):
     args = _parser().parse_args(["board", "--board", str(tmp_path / "nope.yaml"), "--out", "x.png"])
     assert args.func(args) == 2
     assert "realdata board: " in capsys.readouterr().err
+
+
+def test_capture_chain_calibrate_import_fuse_train_evaluate(rig, tmp_path, capsys):
+    """One capture through every stage a user runs, by the command line; a broken input at
+    each stage is reported with the stage's name and the file."""
+    from model.cli import main as model_main
+    from realdata.cli import main as realdata_main
+
+    capture = tmp_path / "capture"
+    cams = ("cam0", "cam1", "cam2")
+    for s, scene in enumerate(("scene_a", "scene_b")):
+        for k, name in enumerate(cams):
+            T_true, img = rig[name]
+            z = plane_depth(np.linalg.inv(T_true))
+            rng = np.random.default_rng(10 * s + k)
+            blob = cv2.GaussianBlur(rng.random(z.shape), (0, 0), 6) > 0.52  # sensor holes
+            z[blob] = 0.0
+            _write_camera(capture / scene / name, img, np.round(z / 0.001).astype(np.uint16))
+    rig_json = capture / "rig.json"
+    stages = {
+        "calibrate": (realdata_main, ["calibrate", str(capture), "--board", str(BOARD_YAML),
+                                      "--out", str(rig_json)]),
+        "import": (realdata_main, ["import", str(capture), "--layout", "capture", "--out",
+                                   str(tmp_path / "ds"), "--val-fraction", "0.5"]),
+        "fuse": (realdata_main, ["fuse", str(tmp_path / "ds"), "--out", str(tmp_path / "fused")]),
+        "train": (model_main, ["train", "--config", "configs/train/tiny.yaml", "--data",
+                               str(tmp_path / "fused"), "--out", str(tmp_path / "run"), "--set",
+                               "model.width=0.25", "optim.steps=2", "data.augment.crop_hw=[64,64]",
+                               "--device", "cpu"]),
+        "evaluate": (model_main, ["evaluate", "--checkpoint",
+                                  str(tmp_path / "run/checkpoints/last.pt"), "--data",
+                                  str(tmp_path / "fused"), "--out", str(tmp_path / "eval"),
+                                  "--figures", "0", "--device", "cpu"]),
+    }  # fmt: skip
+    for stage, (main, argv) in stages.items():
+        assert main(argv) == 0, f"stage {stage} failed: {capsys.readouterr().err[-2000:]}"
+    capsys.readouterr()
+    fused = list(iter_frames(tmp_path / "fused"))
+    assert len(fused) == 6
+    for f in fused:  # the fused plane fills each view's holes, within 3 mm
+        filled = (f.depth_raw == 0) & (f.depth_gt > 0)
+        T = np.linalg.inv(f.camera.T_world_cam)
+        assert filled.sum() > 1000
+        assert np.median(np.abs(f.depth_gt[filled] - plane_depth(T)[filled])) < 0.003
+    metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert metrics["frames"] == 3 and "network" in metrics["methods"]
+
+    # Each stage, given a broken input, names itself and the file (then the input is mended).
+    broken = {
+        "calibrate": (capture / "scene_a/cam1/intrinsics.json", b"{"),
+        "import": (capture / "scene_b/cam2/depth.png", b"garbage"),
+        "fuse": (tmp_path / "ds/dataset.json", b"[]"),
+        "evaluate": (tmp_path / "run/checkpoints/last.pt", b"x"),
+    }
+    for stage, (path, junk) in broken.items():
+        good = path.read_bytes()
+        path.write_bytes(junk)
+        main, argv = stages[stage]
+        assert main(argv) != 0
+        err = capsys.readouterr().err
+        assert f" {stage}: " in err and path.name in err, (stage, err)
+        path.write_bytes(good)

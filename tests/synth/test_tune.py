@@ -174,3 +174,60 @@ def test_synth_degrade_remakes_depth_raw_on_the_same_geometry(target_dataset, tm
 def test_tune_preset_loads():
     cfg = load_config(TuneConfig, "configs/tune/default.yaml")
     assert cfg == TuneConfig()
+
+
+def _as_capture(src, out, with_mask: bool):
+    """The target's frames as a real capture: no scene.json, no passes; optionally a material
+    mask (parts = id 1) with its legend."""
+    from realdata.frames import iter_frames
+
+    writer = DatasetWriter(out, name="capture", domain="real", generator={})
+    for f in iter_frames(src, extras=("instance",)):
+        extras = {"material": (f.extras["instance"] > 0).astype(np.uint16)} if with_mask else None
+        truth = f.depth_gt.copy()
+        truth[f.extras["instance"] == 1] = 0  # fusion lost one part: no truth there
+        rec = write_frame_files(
+            out, scene=f.record.scene, view=f.record.view, split="val", domain="real",
+            rgb=f.rgb, depth_raw=f.depth_raw, depth_gt=truth, camera=f.camera, extras=extras,
+        )  # fmt: skip
+        writer.add([rec])
+    if with_mask:
+        (out / "materials.json").write_text(json.dumps({"1": {"metallic": 1.0, "roughness": 0.1}}))
+    return out
+
+
+def test_real_capture_without_masks_keeps_metal_parameters_at_their_priors(
+    target_dataset, tmp_path
+):
+    root, _ = target_dataset
+    params = ("edge_band_px", "smooth_metal_dropout", "dent_weight")
+    cfg = TuneConfig(params=params, maxiter=1, popsize=2, stats=StatsConfig(min_count=50))
+    bare = load_target(_as_capture(root, tmp_path / "bare", False), cfg)
+    assert all((f.passes.metallic == 0).all() for f in bare)
+    start = ParametricConfig()
+    record = tune(bare, start, cfg)
+    assert set(record["unidentified"]) == {"smooth_metal_dropout", "dent_weight"}
+    assert set(record["params"]) == {"edge_band_px"}
+    assert record["tuned"].smooth_metal_dropout == start.smooth_metal_dropout
+    masked = load_target(_as_capture(root, tmp_path / "masked", True), cfg)
+    assert any((f.passes.metallic == 1.0).any() for f in masked)  # from materials.json
+    assert tune(masked, start, cfg)["unidentified"] == {}
+    with pytest.raises(ValueError, match="no metal pixels"):
+        tune(bare, start, dataclasses.replace(cfg, params=("dent_weight",)))
+
+
+def test_material_hole_rates_count_mask_pixels_without_truth(artifact_scenes):
+    g, _ = artifact_scenes.passes(artifact_scenes.scene(0))
+    truth = g.depth.copy()
+    mask = np.zeros(truth.shape, np.uint16)
+    mask[10:30, 10:30] = 1
+    truth[10:20, 10:30] = 0  # half the part has no fused truth; the sensor lost it too
+    measured = truth.copy()
+    part = mask == 1
+    with_missing = (part & (measured <= 0)).sum() / part.sum()  # about half
+    assert with_missing >= 0.5
+    for count, rate in ((True, with_missing), (False, 0.0)):
+        cfg = StatsConfig(min_count=1, count_missing_truth=count)
+        st = ArtifactStats(cfg)
+        st.add(measured, frame_bins(truth, g.normals, mask, artifact_scenes.intr, cfg))
+        assert st.summary()["hole_rate"]["material"]["1"] == pytest.approx(rate)
