@@ -17,6 +17,11 @@ Then two scored sets, both real sensor data only:
 - ``OUT/sevenscenes_fused``: the six 7-Scenes Kinect frames fused by TSDF with their poses
   (``realdata fuse``); truth = the fused surface seen by at least 2 views, scored in the
   frames' own holes.
+- ``OUT/d415_stereo``: the target for ``synth tune`` on the D415: the unit's own depth (left IR
+  camera, 640x360) as the measurement, against the project's SGBM of the unit's IR pair
+  (``synth.artifacts.stereo_matching``, the +0.67 px disparity offset between the exported IR
+  pair and the depth stream removed) as the reference surface. The reference is itself a
+  stereo measurement, not truth: no scoring is done on it.
 
 Intrinsics marked ``approximate`` in a spec are not shipped with the sample (Kinect v2,
 ARKit, the TUM and SUN frames of Open3D's test data): they only set the pixel scale the
@@ -36,12 +41,17 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from realdata.camera import Intrinsics  # noqa: E402
-from realdata.frames import iter_frames, read_manifest  # noqa: E402
+from realdata.camera import CameraInfo, Intrinsics  # noqa: E402
+from realdata.frames import DatasetWriter, iter_frames, read_manifest, write_frame_files  # noqa: E402
 from realdata.fusion import FusionConfig, fuse_dataset  # noqa: E402
 from realdata.hole_transfer import HoleMask, hole_mask, write_transfer_dataset  # noqa: E402
 from realdata.importers import import_capture_layout  # noqa: E402
-from synth.artifacts.stereo_matching import register_depth  # noqa: E402
+from synth.artifacts.stereo_matching import (  # noqa: E402
+    MatchConfig,
+    disparity_to_depth,
+    match_disparity,
+    register_depth,
+)
 
 PRIMESENSE = {"fx": 525.0, "fy": 525.0, "cx": 319.5, "cy": 239.5}
 NYU = {"fx": 518.8579, "fy": 519.46961, "cx": 325.58245, "cy": 253.73617}
@@ -57,6 +67,7 @@ D415_R_COLOUR_DEPTH = [
     [1.59334e-05, -0.00245083, 0.999997],
 ]
 D415_T_COLOUR_DEPTH = [0.0150563241913915, 6.23119412921369e-05, -0.000343817780958489]
+D415_BASELINE_M = 0.0547803529  # left-right IR baseline (d3roma utils/camera.py, "fxm")
 
 
 def specs(samples: Path, work: Path) -> dict[str, dict]:
@@ -210,6 +221,56 @@ def register_d415(samples: Path, work: Path) -> None:
     cv2.imwrite(str(out), np.round(z * 1000).astype(np.uint16))
 
 
+def write_d415_stereo(samples: Path, out: Path) -> dict:
+    """``out``: one frame in the D415's left-IR camera: ``depth_raw`` = the unit's depth,
+    ``depth_gt`` = the project's stereo of its IR pair (disparity offset removed), ``rgb`` = the
+    left IR image. Returns what was written (offset in px, fill rates)."""
+    folder = samples / "d3roma-d415/assets_examples"
+    imgs = {}
+    for key in ("ir_l", "ir_r", "depth"):
+        path = folder / f"0000_{key}.png"
+        imgs[key] = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if imgs[key] is None:
+            raise FileNotFoundError(f"{path}: not readable")
+    cam_m = imgs["depth"].astype(np.float32) * 0.001
+    disp = match_disparity(imgs["ir_l"], imgs["ir_r"], MatchConfig(num_disparities=128))
+    fx, b = D415_DEPTH.fx, D415_BASELINE_M
+    both = (disp > 0) & (cam_m > 0)
+    offset = float(np.median(disp[both] - fx * b / cam_m[both]))
+    # beyond 10 m (under 2.4 px) the matcher's disparity is noise: no reference there
+    ref = disparity_to_depth(np.where(disp > offset, disp - offset, 0.0), fx, b, max_depth_m=10.0)
+    ir = imgs["ir_l"] if imgs["ir_l"].ndim == 2 else imgs["ir_l"][..., 0]  # stored as BGR
+    ir8 = ir if ir.dtype == np.uint8 else (ir >> 8).astype(np.uint8)
+    camera = CameraInfo(
+        D415_DEPTH,
+        np.eye(4),
+        0.00025,  # 0.25 mm units: sub-millimetre, up to 16 m (the frame reaches 8.9 m)
+        {
+            "model": "RealSense D415",
+            "sample": "d3roma-d415",
+            "baseline_m": D415_BASELINE_M,
+            "truth": "the project's SGBM of the unit's IR pair (a stereo measurement, not truth)",
+            "disparity_offset_removed_px": round(offset, 4),
+        },
+    )
+    writer = DatasetWriter(
+        out, name="d415_stereo", domain="real", generator={"real_set": "bench/real_set.py"},
+        licence="CC BY-NC 4.0 (d3roma)",
+    )  # fmt: skip
+    if not writer.has("d415/0000"):
+        rec = write_frame_files(
+            out, scene="d415", view="0000", split="val", domain="real",
+            rgb=np.repeat(ir8[..., None], 3, axis=2), depth_raw=cam_m, depth_gt=ref,
+            camera=camera,
+        )  # fmt: skip
+        writer.add([rec])
+    return {
+        "offset_px": round(offset, 4),
+        "fill_camera": round(float((cam_m > 0).mean()), 4),
+        "fill_reference": round(float((ref > 0).mean()), 4),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--samples", type=Path, default=Path("../shared/realdata-samples"))
@@ -251,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
             args.out / "imported" / "sevenscenes", args.out / "sevenscenes_fused", cfg
         )
         summary["sevenscenes_fused"] = {k: fused[k] for k in ("fused", "failed", "frames_written")}
+    if "d415" in summary["imported"]:
+        summary["d415_stereo"] = write_d415_stereo(args.samples, args.out / "d415_stereo")
     (args.out / "real_set.json").write_text(json.dumps(summary, indent=1))
     written = sum(e.get("written", False) for e in summary["transfer"])
     print(f"{args.out}: imported {summary['imported']}; {written} hole-transfer frames")
