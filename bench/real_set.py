@@ -41,17 +41,13 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.real_stereo import D415_BASELINE_M, d415_figures  # noqa: E402
 from realdata.camera import CameraInfo, Intrinsics  # noqa: E402
 from realdata.frames import DatasetWriter, iter_frames, read_manifest, write_frame_files  # noqa: E402
 from realdata.fusion import FusionConfig, fuse_dataset  # noqa: E402
 from realdata.hole_transfer import HoleMask, hole_mask, write_transfer_dataset  # noqa: E402
 from realdata.importers import import_capture_layout  # noqa: E402
-from synth.artifacts.stereo_matching import (  # noqa: E402
-    MatchConfig,
-    disparity_to_depth,
-    match_disparity,
-    register_depth,
-)
+from synth.artifacts.stereo_matching import MatchConfig, match_disparity, register_depth  # noqa: E402
 
 PRIMESENSE = {"fx": 525.0, "fy": 525.0, "cx": 319.5, "cy": 239.5}
 NYU = {"fx": 518.8579, "fy": 519.46961, "cx": 325.58245, "cy": 253.73617}
@@ -67,7 +63,6 @@ D415_R_COLOUR_DEPTH = [
     [1.59334e-05, -0.00245083, 0.999997],
 ]
 D415_T_COLOUR_DEPTH = [0.0150563241913915, 6.23119412921369e-05, -0.000343817780958489]
-D415_BASELINE_M = 0.0547803529  # left-right IR baseline (d3roma utils/camera.py, "fxm")
 
 
 def specs(samples: Path, work: Path) -> dict[str, dict]:
@@ -234,11 +229,10 @@ def write_d415_stereo(samples: Path, out: Path) -> dict:
             raise FileNotFoundError(f"{path}: not readable")
     cam_m = imgs["depth"].astype(np.float32) * 0.001
     disp = match_disparity(imgs["ir_l"], imgs["ir_r"], MatchConfig(num_disparities=128))
-    fx, b = D415_DEPTH.fx, D415_BASELINE_M
-    both = (disp > 0) & (cam_m > 0)
-    offset = float(np.median(disp[both] - fx * b / cam_m[both]))
+    fig = d415_figures(disp, cam_m)  # bench/real_stereo's offset removal, the same figures
+    offset, ref = fig["offset_px"], fig["_ours_shifted_m"]
     # beyond 10 m (under 2.4 px) the matcher's disparity is noise: no reference there
-    ref = disparity_to_depth(np.where(disp > offset, disp - offset, 0.0), fx, b, max_depth_m=10.0)
+    ref = np.where(ref <= 10.0, ref, 0.0).astype(np.float32)
     ir = imgs["ir_l"] if imgs["ir_l"].ndim == 2 else imgs["ir_l"][..., 0]  # stored as BGR
     ir8 = ir if ir.dtype == np.uint8 else (ir >> 8).astype(np.uint8)
     camera = CameraInfo(
