@@ -25,7 +25,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.learning import load_split, network_predictor, score  # noqa: E402
-from model.train import TrainConfig, load_network, train  # noqa: E402
+from model.checkpoint import load_network  # noqa: E402
+from model.train import TrainConfig, train  # noqa: E402
 from realdata.config import load_config  # noqa: E402
 
 

@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.learning import load_split, network_predictor  # noqa: E402
 from bench.machine import cpu_model  # noqa: E402
-from model.train import load_network  # noqa: E402
+from model.checkpoint import load_network  # noqa: E402
 
 DIST_BINS = ((0.0, 1.5, "1"), (1.5, 2.5, "2"), (2.5, 4.5, "3-4"), (4.5, 8.5, "5-8"))
 DIST_BINS += ((8.5, float("inf"), ">8"),)

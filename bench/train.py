@@ -17,7 +17,8 @@
    steps after 2 warm-ups. With ``--device cuda --amp``: float16 autocast. ``--formats``
    measures memory and precision formats in the same process, round by round in turn, so
    drift of the machine hits them alike: ``fp32`` (contiguous), ``channels_last``, ``bf16``
-   (bfloat16 autocast on the device), ``bf16_channels_last``.
+   (bfloat16 autocast on the device), ``bf16_channels_last``, ``fp16`` (float16 autocast with a
+   gradient scaler, as ``optim.amp`` trains; CUDA only).
 
 Goal: the loader at least 2x faster than the step, so training never waits for data. Without
 ``--data`` a toy dataset is made in a temporary folder. Writes ``<--name>.json`` / ``.md``
@@ -40,6 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench.machine import cpu_model  # noqa: E402
+from model.checkpoint import resolve_device  # noqa: E402
 from model.data import (  # noqa: E402
     AugmentConfig,
     MixedBatchSampler,
@@ -49,7 +51,7 @@ from model.data import (  # noqa: E402
 )
 from model.losses import completion_loss  # noqa: E402
 from model.network import DepthCompletionNet  # noqa: E402
-from model.train import TrainConfig, make_optimizer, resolve_device  # noqa: E402
+from model.train import TrainConfig, make_optimizer  # noqa: E402
 from realdata.config import load_config  # noqa: E402
 
 
@@ -76,13 +78,15 @@ def bench_loader(root: Path, args, fill: str) -> dict:
     return {"frames": len(ds), "prepare_s": prepare, "samples_per_s": n / dt, "batch": batch}
 
 
-FORMATS = ("fp32", "channels_last", "bf16", "bf16_channels_last")
+FORMATS = ("fp32", "channels_last", "bf16", "bf16_channels_last", "fp16")
 
 
 def bench_step(cfg: TrainConfig, batch: dict, args) -> dict:
     """s/step (median over rounds) and samples/s per format of ``args.formats``."""
     dev = resolve_device(args.device)
     use_amp = args.amp and dev.type == "cuda"
+    if "fp16" in args.formats and dev.type != "cuda":
+        raise ValueError("format fp16 (float16 autocast, gradient scaler) needs --device cuda")
     steps = {}
     for fmt in args.formats:
         torch.manual_seed(0)
@@ -90,13 +94,14 @@ def bench_step(cfg: TrainConfig, batch: dict, args) -> dict:
         layout = torch.channels_last if "channels_last" in fmt else torch.contiguous_format
         net = net.to(memory_format=layout)
         opt = make_optimizer(cfg.optim, net)
-        scaler = torch.amp.GradScaler("cuda", enabled=use_amp)
+        half = use_amp or fmt == "fp16"
+        scaler = torch.amp.GradScaler("cuda", enabled=half)
         b = {
             k: v.to(dev).contiguous(memory_format=layout) if v.dim() == 4 else v.to(dev)
             for k, v in batch.items()
         }
         dtype = torch.bfloat16 if fmt.startswith("bf16") else torch.float16
-        autocast = fmt.startswith("bf16") or use_amp
+        autocast = fmt.startswith("bf16") or half
 
         def step(net=net, opt=opt, scaler=scaler, b=b, dtype=dtype, autocast=autocast):
             with torch.autocast(dev.type, dtype=dtype, enabled=autocast):
@@ -153,7 +158,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         root = args.data
         if root is None:
-            from tests.conftest import make_toy_dataset
+            from realdata.toy import make_toy_dataset
 
             root = make_toy_dataset(Path(tmp) / "toy", scenes=8, views=4, w=320, h=240)
         loader = bench_loader(root, args, cfg.model.fill)

@@ -49,10 +49,10 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from model.checkpoint import load_checkpoint  # noqa: E402
 from model.completers import NearestFill  # noqa: E402
 from model.evaluate import NetworkCompleter  # noqa: E402
 from model.metrics import REGIONS, RegionMetrics, region_masks  # noqa: E402
-from model.train import load_checkpoint  # noqa: E402
 from realdata.config import load_config, to_dict  # noqa: E402
 from realdata.frames import iter_frames, read_dataset_meta, read_manifest  # noqa: E402
 from synth.artifact_stats import FAMILIES, StatsConfig, distance  # noqa: E402

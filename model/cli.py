@@ -22,6 +22,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = load_config(TrainConfig, args.config, args.set)
     summary = train(cfg, args.data, args.out, device=args.device)
     print(json.dumps(summary, indent=1))
+    if summary["skipped_frames"]:
+        print(
+            f"model train: finished, {summary['skipped_frames']} broken frame(s) skipped "
+            "(named above)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
@@ -38,7 +45,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         flip=not args.no_flip,
     )
     print((Path(args.out) / "report.md").read_text())
-    return 0 if result["frames"] else 1
+    return 0 if result["frames"] and not result["skipped"] else 1
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
@@ -61,7 +68,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
         fmt=args.format,
     )
     print(json.dumps(summary, indent=1))
-    return 0 if summary["written"] else 1
+    return 0 if summary["written"] and not summary["skipped"] else 1
 
 
 def cmd_export(args: argparse.Namespace) -> int:

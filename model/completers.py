@@ -43,7 +43,7 @@ class Completer(Protocol):
 # --------------------------------------------------------------------------- validation
 
 
-def _as_depth(depth: np.ndarray, what: str = "depth") -> np.ndarray:
+def as_depth(depth: np.ndarray, what: str = "depth") -> np.ndarray:
     """A float32 copy of an (H, W) floating depth map in metres with invalid pixels set to 0.
 
     Invalid = not finite or <= 0. Integer arrays are refused: they are usually millimetres.
@@ -85,7 +85,7 @@ def nearest_fill(depth: np.ndarray) -> np.ndarray:
     >>> nearest_fill(np.array([[0, 2.0, 0, 0, 5.0]], np.float32)).tolist()
     [[2.0, 2.0, 2.0, 5.0, 5.0]]
     """
-    depth = _as_depth(depth)
+    depth = as_depth(depth)
     valid = depth > 0
     if valid.all() or not valid.any():
         return depth
@@ -99,7 +99,7 @@ class RawInput:
     name = "input"
 
     def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
-        return _as_depth(depth_raw, "depth_raw")
+        return as_depth(depth_raw, "depth_raw")
 
 
 class NearestFill:
@@ -133,7 +133,7 @@ def telea_fill(depth: np.ndarray, radius_px: int = 5) -> np.ndarray:
     +-1.4 mm on a flat plane; uint16 quantises to 1 mm and there biased the holes by +0.5 mm.)
     Depths above 65.535 m saturate in the holes' estimates only.
     """
-    depth = _as_depth(depth)
+    depth = as_depth(depth)
     if radius_px < 1:
         raise ValueError(f"radius_px must be >= 1, got {radius_px}")
     valid = depth > 0
@@ -221,7 +221,7 @@ def ip_basic_fill(
     weight and are averaged in, dragging the inverted value towards 0, i.e. the depth towards
     ``max_depth``, near every remaining hole. Keep the default or scale the input instead.
     """
-    depth = _as_depth(depth)
+    depth = as_depth(depth)
     if blur_type not in ("bilateral", "gaussian"):
         raise ValueError(f"blur_type must be 'bilateral' or 'gaussian', got {blur_type!r}")
     if not scale > 0:
@@ -369,7 +369,7 @@ def colorization_fill(
         (H, W) float32 metres; valid pixels keep their exact input value, holes are filled.
         All zeros if no pixel is valid.
     """
-    depth = _as_depth(depth)
+    depth = as_depth(depth)
     rgb = _as_rgb(rgb, depth.shape)
     if not alpha > 0:
         raise ValueError(f"alpha must be positive (the system is singular at 0), got {alpha}")
@@ -588,7 +588,7 @@ def joint_bilateral_fill(
         (H, W) float32 metres; valid pixels keep their exact input value. All zeros if no
         pixel is valid.
     """
-    depth = _as_depth(depth)
+    depth = as_depth(depth)
     rgb = _as_rgb(rgb, depth.shape)
     if radius_px < 1 or levels < 0:
         raise ValueError(f"need radius_px >= 1 and levels >= 0, got {radius_px}, {levels}")
@@ -678,7 +678,7 @@ def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
     """
     if name not in FILLS:
         raise ValueError(f"unknown fill {name!r}; known: {', '.join(FILLS)}")
-    depth = _as_depth(depth_raw, "depth_raw")
+    depth = as_depth(depth_raw, "depth_raw")
     _as_rgb(rgb, depth.shape)
     if name == "none":
         return depth

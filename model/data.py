@@ -82,6 +82,7 @@ def arrays_to_sample(
     ids that make ``parts`` (None: no parts known, all 0).
     """
     raw = np.asarray(depth_raw, np.float32)
+    raw = np.where(np.isfinite(raw) & (raw > 0), raw, np.float32(0))  # NaN, inf: holes
     sample = {
         "rgb": torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))).float() / 255.0,
         "depth_raw": torch.from_numpy(raw)[None],
@@ -528,6 +529,14 @@ class _Entry:
     arrays: NYUv2Sample | None = None
 
 
+class NoFramesError(ValueError):
+    """A split with no usable frame; ``skipped``: ``(frame id, why)`` of the frames refused."""
+
+    def __init__(self, message: str, skipped: list[tuple[str, str]]):
+        super().__init__(message)
+        self.skipped = list(skipped)
+
+
 class MixedDataset(torch.utils.data.Dataset):
     """The frames of one split of several sources, each labelled with its domain.
 
@@ -586,7 +595,10 @@ class MixedDataset(torch.utils.data.Dataset):
                 self._add_nyuv2(si, src)
         if not self._entries:
             names = ", ".join(s.path for s in self.sources)
-            raise ValueError(f"no usable frames in split {split!r} of the sources {names}")
+            why = f" ({len(self.skipped)} skipped: {self.skipped[0][1]})" if self.skipped else ""
+            raise NoFramesError(
+                f"no usable frames in split {split!r} of the sources {names}{why}", self.skipped
+            )
         self.domains = [e.domain for e in self._entries]
         self.domain_names = sorted(set(self.domains))
         self.ids = [e.id for e in self._entries]
@@ -630,6 +642,11 @@ class MixedDataset(torch.utils.data.Dataset):
                 try:
                     frame = load_frame(root, rec, self._extras(rec, src))
                 except FrameError as err:
+                    report_broken_frame(rec, err)
+                    self.skipped.append((rec.id, str(err)))
+                    continue
+                if not (frame.depth_gt > 0).any():
+                    err = FrameError(root / rec.paths["depth_gt"], "no valid ground truth pixel")
                     report_broken_frame(rec, err)
                     self.skipped.append((rec.id, str(err)))
                     continue

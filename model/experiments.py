@@ -31,8 +31,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from model.checkpoint import load_checkpoint, resolve_device
 from model.data import SourceConfig
-from model.train import TrainConfig, load_checkpoint, read_log, resolve_device, train
+from model.train import TrainConfig, read_log, train
 from realdata import __version__
 from realdata.config import load_config, to_dict
 

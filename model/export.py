@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from model.train import load_network
+from model.checkpoint import load_network
 
 PARITY_TOLERANCE_M = 1e-4
 

@@ -24,9 +24,10 @@ import cv2
 import numpy as np
 import torch
 
+from model.checkpoint import build_from_checkpoint, load_checkpoint, resolve_device
+from model.completers import as_depth
 from model.data import arrays_to_sample
 from model.network import DepthCompletionNet
-from model.train import build_from_checkpoint, load_checkpoint, resolve_device
 from realdata.camera import CameraInfo
 from realdata.frames import (
     FrameError,
@@ -133,11 +134,13 @@ class NetworkCompleter:
     ) -> np.ndarray:
         """(H, W, 3) uint8, (H, W) float32 metres (0 = invalid) -> (H, W) float32 metres."""
         rgb = np.asarray(rgb)
-        depth_raw = np.asarray(depth_raw, np.float32)
+        depth_raw = as_depth(depth_raw, "depth_raw")  # integers refused; NaN, inf, <= 0 -> 0
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
         if depth_raw.shape != rgb.shape[:2]:
             raise ValueError(f"depth_raw {depth_raw.shape} does not match rgb {rgb.shape[:2]}")
+        if not depth_raw.any():
+            return depth_raw  # no measured pixel: an empty result, not invented depth
         h, w = depth_raw.shape
         s = self.scale(w, camera)
         size = (max(1, round(w * s)), max(1, round(h * s)))

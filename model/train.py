@@ -35,6 +35,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from model.checkpoint import load_checkpoint, resolve_device, save_checkpoint
 from model.data import (
     DataConfig,
     MixedBatchSampler,
@@ -45,7 +46,7 @@ from model.data import (
 from model.losses import LossConfig, completion_loss
 from model.network import DepthCompletionNet, ModelConfig
 from realdata import __version__
-from realdata.config import from_dict, to_dict, write_resolved
+from realdata.config import to_dict, write_resolved
 
 OPTIMIZERS = ("adamw", "sgd")
 SCHEDULES = ("cosine", "step", "constant", "restarts")
@@ -177,16 +178,6 @@ class TrainConfig:
             raise ValueError(f"threads must be >= 0, got {self.threads}")
 
 
-def resolve_device(name: str) -> torch.device:
-    """``auto`` -> CUDA when available, else CPU; ``cuda`` fails clearly without a GPU."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    dev = torch.device(name)
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise RuntimeError("--device cuda asked for, but torch sees no CUDA device")
-    return dev
-
-
 def _lr_factor(step: float, cfg: OptimConfig) -> float:
     if step < cfg.warmup_steps:
         return (step + 1) / cfg.warmup_steps
@@ -215,86 +206,18 @@ def _schedule_position(step: int, seconds: float, cfg: OptimConfig) -> float:
     return cfg.warmup_steps + frac * max(0, cfg.steps - cfg.warmup_steps)
 
 
-def _atomic_save(obj: dict, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def load_checkpoint(path: str | Path, device: torch.device | str = "cpu") -> dict:
-    """Load a checkpoint without running code from it (``weights_only=True``)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: checkpoint not found")
-    try:
-        return torch.load(path, map_location=device, weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt files
-        raise ValueError(f"{path}: not a readable checkpoint: {err}") from err
-
-
-def build_from_checkpoint(
-    ckpt: dict, device: torch.device | str = "cpu", source: str = "checkpoint"
-) -> DepthCompletionNet:
-    """The network stored in a checkpoint, in eval mode; ValueError naming ``source`` when the
-    weights do not fit the network its config describes."""
-    cfg_dict, state = _upgrade(ckpt["model_config"], ckpt["model"])
-    cfg = from_dict(ModelConfig, cfg_dict, source=f"{source} model_config")
-    net = DepthCompletionNet(cfg).to(device)
-    try:
-        net.load_state_dict(state)
-    except RuntimeError as err:
-        raise ValueError(f"{source}: weights do not fit its model config: {err}") from err
-    return net.eval()
-
-
-def load_network(path: str | Path, device: torch.device | str = "cpu") -> DepthCompletionNet:
-    """The network of the checkpoint file ``path``, in eval mode on ``device``."""
-    return build_from_checkpoint(load_checkpoint(path, device), device, source=str(path))
-
-
-def _upgrade(cfg: dict, state: dict) -> tuple[dict, dict]:
-    """Config and weights of an older checkpoint in today's names and meanings: version 0.1
-    (:func:`_upgrade_v01`), and checkpoints from before per-sample depth centring and the
-    centimetre depth unit (``depth_centre`` absent: absolute depth in ``depth_unit_m``)."""
-    cfg, state = _upgrade_v01(cfg, state)
-    cfg = dict(cfg)
-    if "depth_centre" not in cfg:
-        cfg["depth_centre"] = False
-        cfg.setdefault("depth_unit_m", 1.0)
-        cfg.setdefault("early_feedback", True)
-    return cfg, state
-
-
-def _upgrade_v01(cfg: dict, state: dict) -> tuple[dict, dict]:
-    """Config and weights of a version 0.1 checkpoint (``use_mask``, one bilinear decoder
-    block per level in ``blocks.N``, no early heads) in today's names, so they still load."""
-    if "use_mask" not in cfg:
-        return cfg, state
-    cfg = dict(cfg)
-    use_mask = cfg.pop("use_mask")
-    cfg.setdefault("inputs", ["rgb", "depth", "mask"] if use_mask else ["rgb", "depth"])
-    cfg.setdefault("upsampling", "bilinear")
-    cfg.setdefault("early_feedback", False)
-    renamed = {}
-    for k, v in state.items():
-        if k.startswith("blocks."):
-            _, level, rest = k.split(".", 2)
-            k = f"levels.{level}.post.{rest}"
-        renamed[k] = v
-    return cfg, renamed
-
-
 # ----------------------------------------------------------------------------- distributed
 
 
 @dataclass(frozen=True)
 class Dist:
-    """This process's place in a (possibly single-process) run."""
+    """This process's place in a (possibly single-process) run; ``distributed``: in a
+    ``torchrun`` process group (also with one rank), the model wrapped in DDP."""
 
     rank: int = 0
     world_size: int = 1
     local_rank: int = 0
+    distributed: bool = False
 
     @property
     def main(self) -> bool:
@@ -302,10 +225,11 @@ class Dist:
 
 
 def init_distributed(device: torch.device) -> tuple[Dist, torch.device]:
-    """Join the ``torchrun`` process group when ``WORLD_SIZE`` > 1 (NCCL on CUDA, else gloo);
-    the device becomes ``cuda:LOCAL_RANK`` on GPUs."""
+    """Join the ``torchrun`` process group (NCCL on CUDA, else gloo) when launched by torchrun
+    (``TORCHELASTIC_RUN_ID`` set; one rank too, which runs the DDP path on one device) or with
+    ``WORLD_SIZE`` > 1; the device becomes ``cuda:LOCAL_RANK`` on GPUs."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world <= 1:
+    if world <= 1 and "TORCHELASTIC_RUN_ID" not in os.environ:
         return Dist(), device
     rank, local = int(os.environ["RANK"]), int(os.environ.get("LOCAL_RANK", "0"))
     if device.type == "cuda":
@@ -313,7 +237,7 @@ def init_distributed(device: torch.device) -> tuple[Dist, torch.device]:
         torch.cuda.set_device(device)
     if not dist.is_initialized():
         dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
-    return Dist(rank, world, local), device
+    return Dist(rank, world, local, distributed=True), device
 
 
 def _mean_over_ranks(values: list[torch.Tensor], d: Dist) -> list[float]:
@@ -439,7 +363,7 @@ def train(
             _truncate_jsonl(out / "log.jsonl", state.step)
             _truncate_jsonl(out / "eval.jsonl", state.step)
     model = net
-    if d.world_size > 1:
+    if d.distributed:
         ids = [dev.index] if dev.type == "cuda" else None
         model = torch.nn.parallel.DistributedDataParallel(net, device_ids=ids)
 
@@ -464,7 +388,7 @@ def train(
         }
         if dev.type == "cuda":
             obj["rng_cuda"] = torch.cuda.get_rng_state(dev)
-        _atomic_save(obj, path)
+        save_checkpoint(obj, path)
 
     stop = cfg.optim.steps if max_steps is None else min(max_steps, cfg.optim.steps)
     sampler = MixedBatchSampler(
@@ -563,9 +487,10 @@ def train(
         "seconds_per_step": (time.perf_counter() - t0) / max(done, 1),
         "train_seconds": state.train_seconds,
         "checkpoint": str(ckpt_path),
-        "best_score": state.best_score,
+        "best_score": state.best_score if math.isfinite(state.best_score) else None,
         "best_step": state.best_step,
         "early_stopped": state.stop,
+        "skipped_frames": len(train_set.skipped) + (len(evaluator.skipped) if evaluator else 0),
     }
 
 
@@ -621,11 +546,14 @@ class _Evaluator:
 
     def __init__(self, cfg: TrainConfig, sources, dev: torch.device):
         self.cfg, self.dev = cfg, dev
+        self.skipped: list[tuple[str, str]] = []
         try:
             self.data = MixedDataset(sources, "val", cfg.model.fill, None, cfg.data.cache)
+            self.skipped = self.data.skipped
         except ValueError as err:
             print(f"no validation: {err}", file=sys.stderr)
             self.data = None
+            self.skipped = getattr(err, "skipped", [])
         self.weights = {}
         self.grid = None
         self.fill_result: dict | None = None

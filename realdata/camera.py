@@ -11,6 +11,7 @@ Blender and Mitsuba use other camera axes: they convert at their own boundary.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,8 +32,10 @@ class Intrinsics:
     def __post_init__(self) -> None:
         if self.width <= 0 or self.height <= 0:
             raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
-        if not (self.fx > 0 and self.fy > 0):
+        if not (self.fx > 0 and self.fy > 0 and math.isfinite(self.fx * self.fy)):
             raise ValueError(f"focal lengths must be positive, got fx={self.fx} fy={self.fy}")
+        if not (math.isfinite(self.cx) and math.isfinite(self.cy)):
+            raise ValueError(f"principal point must be finite, got cx={self.cx} cy={self.cy}")
 
     @property
     def K(self) -> np.ndarray:
@@ -95,8 +98,8 @@ class CameraInfo:
         if not np.allclose(T[3], [0, 0, 0, 1]):
             raise ValueError("T_world_cam's last row must be [0, 0, 0, 1]")
         object.__setattr__(self, "T_world_cam", T)
-        if not (self.depth_scale > 0):
-            raise ValueError(f"depth_scale must be positive, got {self.depth_scale}")
+        if not (self.depth_scale > 0 and math.isfinite(self.depth_scale)):
+            raise ValueError(f"depth_scale must be positive and finite, got {self.depth_scale}")
 
     def to_dict(self) -> dict:
         return {

@@ -8,6 +8,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+from realdata.config import ConfigError
 from realdata.frames import (
     OPTIONAL_IMAGES,
     FrameError,
@@ -24,7 +25,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         records = read_manifest(args.dataset)
     except FrameError as err:
         print(f"realdata check: {err}", file=sys.stderr)
-        return 1
+        return 2
     bad = 0
     for rec in records:
         extras = [k for k in rec.paths if k in OPTIONAL_IMAGES]
@@ -44,7 +45,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         records = read_manifest(args.dataset)
     except FrameError as err:
         print(f"realdata info: {err}", file=sys.stderr)
-        return 1
+        return 2
     splits = Counter(r.split for r in records)
     scenes = len({r.scene for r in records})
     print(
@@ -121,8 +122,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 all good, 1 finished with broken items skipped (each named), 2 refused."""
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (ConfigError, FrameError, FileNotFoundError, ValueError) as err:
+        print(f"realdata {args.command}: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

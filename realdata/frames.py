@@ -85,6 +85,61 @@ def encode_depth(depth_m: np.ndarray, depth_scale: float, name: str = "depth") -
     return units.astype(np.uint16)
 
 
+WORKING_RANGE_M = (0.1, 20.0)
+"""Where the median of a view's valid depth must lie, metres: any RGB-D camera on a robot cell
+or in a room (a D415 measures from ~0.3 m, a Kinect to ~10 m). A view whose median is outside
+is refused as a unit mistake; a camera.json whose ``sensor`` has ``working_range_m: [lo, hi]``
+sets another range for unusual scenes."""
+
+
+def working_range(camera: CameraInfo | None) -> tuple[float, float]:
+    """The working range of a view: its ``sensor.working_range_m``, else the default."""
+    rng = (camera.sensor.get("working_range_m") if camera is not None else None) or None
+    if rng is None:
+        return WORKING_RANGE_M
+    lo, hi = (float(x) for x in rng)
+    if not 0 < lo < hi:
+        raise ValueError(f"sensor.working_range_m must be [lo, hi] with 0 < lo < hi, got {rng}")
+    return lo, hi
+
+
+def _likely_mistake(med: float, lo: float, hi: float) -> str:
+    for factor, what in (
+        (1e-3, "millimetres read as metres (a depth_scale of 1 where 0.001 was meant)"),
+        (1e-1, "a depth_scale 10x too large (0.001 m/unit for a 0.0001 m/unit PNG?)"),
+        (1e3, "metres stored as uint16 integers (values 0-20), or a depth_scale 1000x too small"),
+        (10.0, "a depth_scale 10x too small (0.0001 m/unit for a millimetre PNG?)"),
+    ):
+        if lo <= med * factor <= hi:
+            return what
+    return "wrong units or the wrong file"
+
+
+def check_depth_units(
+    depth_m: np.ndarray,
+    path: str | Path,
+    working_range_m: tuple[float, float] = WORKING_RANGE_M,
+    what: str = "depth",
+) -> None:
+    """Refuse depth whose valid median lies outside ``working_range_m`` (metres), with a
+    :class:`FrameError` naming ``path`` and the likely unit mistake. Depth with no valid pixel
+    passes (an empty truth is the caller's to judge)."""
+    d = np.asarray(depth_m)
+    valid = d[np.isfinite(d) & (d > 0)]
+    if valid.size == 0:
+        return
+    med = float(np.median(valid))
+    lo, hi = working_range_m
+    if lo <= med <= hi:
+        return
+    raise FrameError(
+        path,
+        f"{what}: median depth {med:.4g} m is outside the working range {lo:g}-{hi:g} m: looks "
+        f"like {_likely_mistake(med, lo, hi)}; if the scene really is there, set "
+        f"sensor.working_range_m in camera.json",
+    )
+
+
 def decode_depth(units: np.ndarray, depth_scale: float) -> np.ndarray:
     """(H, W) uint16 -> (H, W) float32 metres; 0 stays 0 (invalid)."""
     return (units.astype(np.float64) * depth_scale).astype(np.float32)
@@ -266,6 +321,7 @@ def write_frame_files(
     for name, d in (("depth_raw", depth_raw), ("depth_gt", depth_gt)):
         check(f"{name}.png", np.asarray(d), (h, w))
         images[name] = encode_depth(d, camera.depth_scale, str(out / f"{name}.png"))
+        check_depth_units(d, out / f"{name}.png", working_range(camera), name)
     for name, arr in (extras or {}).items():
         kind = OPTIONAL_IMAGES.get(name)
         if kind is None:
@@ -424,7 +480,9 @@ def read_manifest(root: str | Path) -> list[FrameRecord]:
         raise FrameError(path, "frames.jsonl is missing")
     records: list[FrameRecord] = []
     seen: set[str] = set()
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
+    text = path.read_text()
+    lines = text.splitlines()
+    for n, line in enumerate(lines, start=1):
         if not line.strip():
             continue
         where = f"{path}:{n}"
@@ -440,7 +498,14 @@ def read_manifest(root: str | Path) -> list[FrameRecord]:
                 stats=dict(d.get("stats", {})),
             )
         except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as err:
-            raise FrameError(where, f"not a valid frame record: {err!r}") from err
+            torn = n == len(lines) and not text.endswith("\n")
+            hint = (
+                "; the last line is torn (its writer was stopped mid-line): rerun the command "
+                "that wrote this dataset (synth render, realdata import, ...) to repair it"
+                if torn
+                else ""
+            )
+            raise FrameError(where, f"not a valid frame record: {err!r}{hint}") from err
         if rec.split not in SPLITS:
             raise FrameError(where, f"split {rec.split!r} is not one of {SPLITS}")
         if rec.domain not in DOMAINS:
@@ -464,15 +529,23 @@ def read_camera(path: str | Path) -> CameraInfo:
         raise FrameError(path, f"not a valid camera description: {err!r}") from err
 
 
-def _load_depth(path: Path, shape: tuple[int, int], scale: float) -> np.ndarray:
+def _load_depth(path: Path, camera: CameraInfo) -> np.ndarray:
     units = read_png(path, "depth")
+    shape = (camera.intrinsics.height, camera.intrinsics.width)
     if units.dtype != np.uint16 or units.ndim != 2:
         raise FrameError(
             path, f"depth must be single-channel uint16, got {units.dtype} {units.shape}"
         )
     if units.shape != shape:
         raise FrameError(path, f"depth size {units.shape[::-1]} != camera {shape[::-1]} (WxH)")
-    return decode_depth(units, scale)
+    depth = decode_depth(units, camera.depth_scale)
+    try:
+        check_depth_units(depth, path, working_range(camera))
+    except ValueError as err:
+        if isinstance(err, FrameError):
+            raise
+        raise FrameError(path, str(err)) from err
+    return depth
 
 
 def load_frame(root: str | Path, rec: FrameRecord, extras: Iterable[str] = ()) -> Frame:
@@ -486,8 +559,8 @@ def load_frame(root: str | Path, rec: FrameRecord, extras: Iterable[str] = ()) -
         raise FrameError(rgb_path, f"rgb must be 3-channel uint8, got {rgb.dtype} {rgb.shape}")
     if rgb.shape[:2] != (h, w):
         raise FrameError(rgb_path, f"rgb size {rgb.shape[1]}x{rgb.shape[0]} != camera {w}x{h}")
-    depth_raw = _load_depth(root / rec.paths["depth_raw"], (h, w), camera.depth_scale)
-    depth_gt = _load_depth(root / rec.paths["depth_gt"], (h, w), camera.depth_scale)
+    depth_raw = _load_depth(root / rec.paths["depth_raw"], camera)
+    depth_gt = _load_depth(root / rec.paths["depth_gt"], camera)
     loaded: dict[str, np.ndarray] = {}
     for name in extras:
         kind = OPTIONAL_IMAGES.get(name)
@@ -497,7 +570,7 @@ def load_frame(root: str | Path, rec: FrameRecord, extras: Iterable[str] = ()) -
             raise FrameError(root / "frames.jsonl", f"frame {rec.id!r} has no {name!r} image")
         p = root / rec.paths[name]
         if kind == "depth":
-            loaded[name] = _load_depth(p, (h, w), camera.depth_scale)
+            loaded[name] = _load_depth(p, camera)
             continue
         img = read_png(p, name)
         want = (h, w, 3) if kind == "normals" else (h, w)

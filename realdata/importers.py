@@ -55,6 +55,7 @@ from realdata.frames import (
     atomic_write_json,
     write_frame_files,
 )
+from realdata.frames import check_depth_units as check_working_range
 
 LAYOUTS = ("capture", "realsense", "cleargrasp", "bag", "files")
 
@@ -78,27 +79,14 @@ class RawView:
     """Optional images of the frame format (``material`` ids of a capture's mask)."""
 
 
-def check_depth_units(
-    depth_m: np.ndarray, path: str | Path, lo_m: float = 0.05, hi_m: float = 20.0
-) -> None:
-    """Refuse depth whose valid median lies outside [lo_m, hi_m] metres, naming the likely
-    unit mistake (an RGB-D camera on a table works between about 0.1 and 10 m)."""
-    valid = depth_m[np.isfinite(depth_m) & (depth_m > 0)]
-    if valid.size == 0:
+def check_depth_units(depth_m: np.ndarray, path: str | Path) -> None:
+    """Refuse an imported depth image with no valid pixel, or whose valid median lies outside
+    the working range (:func:`realdata.frames.check_depth_units`, naming the likely unit
+    mistake)."""
+    d = np.asarray(depth_m)
+    if not (np.isfinite(d) & (d > 0)).any():
         raise FrameError(path, "no valid depth at all (every pixel 0): wrong file or channel?")
-    med = float(np.median(valid))
-    if med > hi_m:
-        raise FrameError(
-            path,
-            f"median depth {med:.1f} m is implausible: looks like millimetres read as metres "
-            "(a depth_scale of 1 where 0.001 was meant)",
-        )
-    if med < lo_m:
-        raise FrameError(
-            path,
-            f"median depth {med * 1000:.2f} mm is implausible: looks like metres stored as "
-            "uint16 integers (values 0-10), or a depth_scale 1000x too small",
-        )
+    check_working_range(d, path)
 
 
 def read_rgb(path: Path) -> np.ndarray:
@@ -143,6 +131,27 @@ def read_exr_depth(path: Path) -> np.ndarray:
     return np.where(np.isfinite(a) & (a > 0), a, 0.0).astype(np.float32)
 
 
+def _read_json(path: Path) -> object:
+    """A JSON file's content; FrameError naming the file when it is not valid JSON."""
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise FrameError(path, f"not valid JSON: {err}") from err
+
+
+def _depth_scale(meta: dict, path: Path) -> float:
+    """``meta["depth_scale"]`` as a positive, finite number of metres per unit."""
+    try:
+        scale = float(meta["depth_scale"])
+    except (TypeError, ValueError) as err:
+        raise FrameError(
+            path, f"depth_scale must be a number, got {meta['depth_scale']!r}"
+        ) from err
+    if not (scale > 0 and np.isfinite(scale)):
+        raise FrameError(path, f"depth_scale must be positive metres per unit, got {scale}")
+    return scale
+
+
 def _intrinsics_from(d: dict, path: Path, width: int, height: int) -> Intrinsics:
     try:
         cx = d["cx"] if "cx" in d else d["ppx"]
@@ -157,6 +166,8 @@ def _intrinsics_from(d: dict, path: Path, width: int, height: int) -> Intrinsics
         )
     except KeyError as err:
         raise FrameError(path, f"intrinsics lack {err}") from err
+    except (TypeError, ValueError) as err:
+        raise FrameError(path, f"intrinsics are not valid: {err}") from err
     if (intr.width, intr.height) != (width, height):
         raise FrameError(
             path, f"intrinsics are for {intr.width}x{intr.height}, the images are {width}x{height}"
@@ -167,16 +178,21 @@ def _intrinsics_from(d: dict, path: Path, width: int, height: int) -> Intrinsics
 def _pose(d: dict | None, path: Path) -> np.ndarray:
     if d is None:
         return np.eye(4)
-    T = np.asarray(d["T_world_cam"] if isinstance(d, dict) else d, np.float64)
+    try:
+        T = np.asarray(d["T_world_cam"] if isinstance(d, dict) else d, np.float64)
+    except (KeyError, TypeError, ValueError) as err:
+        raise FrameError(path, f"no 4x4 T_world_cam of numbers: {err!r}") from err
     if T.shape != (4, 4):
         raise FrameError(path, f"T_world_cam must be 4x4, got {T.shape}")
+    if not np.all(np.isfinite(T)) or not np.allclose(T[3], [0, 0, 0, 1]):
+        raise FrameError(path, "T_world_cam must be finite with last row [0, 0, 0, 1]")
     return T
 
 
 def iter_capture(src: Path) -> Iterator[RawView]:
     """The views of a capture-layout folder (see the module docstring)."""
     rig_path = src / "rig.json"
-    rig = json.loads(rig_path.read_text()) if rig_path.exists() else {}
+    rig = _read_json(rig_path) if rig_path.exists() else {}
     scenes = sorted(p for p in src.iterdir() if p.is_dir())
     if not scenes:
         raise FrameError(src, "no scene folders (expected CAPTURE/<scene>/<camera>/...)")
@@ -185,11 +201,12 @@ def iter_capture(src: Path) -> Iterator[RawView]:
             ipath = cam / "intrinsics.json"
             if not ipath.exists():
                 raise FrameError(ipath, "missing: every camera folder needs intrinsics.json")
-            meta = json.loads(ipath.read_text())
-            if "depth_scale" not in meta:
+            meta = _read_json(ipath)
+            if not isinstance(meta, dict) or "depth_scale" not in meta:
                 raise FrameError(ipath, "no depth_scale (metres per uint16 unit, e.g. 0.001)")
+            scale = _depth_scale(meta, ipath)
             rgb = read_rgb(cam / "rgb.png")
-            depth = _read_depth_png(cam / "depth.png", float(meta["depth_scale"]))
+            depth = _read_depth_png(cam / "depth.png", scale)
             intr = _intrinsics_from(meta, ipath, rgb.shape[1], rgb.shape[0])
             if depth.shape != rgb.shape[:2]:
                 raise FrameError(
@@ -198,7 +215,7 @@ def iter_capture(src: Path) -> Iterator[RawView]:
                     f"{rgb.shape[:2]} differ: register depth to colour first",
                 )
             pose_path = cam / "pose.json"
-            pose = json.loads(pose_path.read_text()) if pose_path.exists() else rig.get(cam.name)
+            pose = _read_json(pose_path) if pose_path.exists() else rig.get(cam.name)
             yield RawView(
                 scene.name,
                 cam.name,
@@ -207,7 +224,7 @@ def iter_capture(src: Path) -> Iterator[RawView]:
                 None,
                 intr,
                 _pose(pose, pose_path if pose_path.exists() else rig_path),
-                float(meta["depth_scale"]),
+                scale,
                 str(cam),
                 extras=_material_mask(cam / "material.png", depth.shape),
             )
@@ -246,11 +263,11 @@ def iter_realsense(src: Path) -> Iterator[RawView]:
         )
     for folder in folders:
         ipath = folder / "intrinsics.json"
-        meta = json.loads(ipath.read_text())
-        colour_meta = meta.get("color", meta)
-        if "depth_scale" not in meta:
+        meta = _read_json(ipath)
+        if not isinstance(meta, dict) or "depth_scale" not in meta:
             raise FrameError(ipath, "no depth_scale (librealsense: depth_sensor.get_depth_scale())")
-        scale = float(meta["depth_scale"])
+        colour_meta = meta.get("color", meta)
+        scale = _depth_scale(meta, ipath)
         pairs = []
         for p in sorted(folder.iterdir()):
             for pattern, depth_name in _RS_PAIRS:
@@ -383,10 +400,21 @@ def import_views(
     A view that fails to read stops the import with its error (the files written so far are
     complete frames; a rerun resumes after fixing the file).
     """
+    views = list(views)  # every file read (and refused) before anything is written
+    cameras = {}
+    for v in views:
+        try:
+            cameras[v.scene, v.view] = CameraInfo(
+                v.intrinsics,
+                v.T_world_cam,
+                v.depth_scale,
+                {**(v.sensor or {}), "source": v.source, "has_truth": v.depth_gt is not None},
+            )
+        except ValueError as err:
+            raise FrameError(v.source, f"camera of view {v.scene}/{v.view}: {err}") from err
     writer = DatasetWriter(
         out, name=name, domain="real", generator={"importer": "realdata import"}, licence=licence
     )
-    views = list(views)
     scenes = sorted({v.scene for v in views})
     split_of = {
         s: ("val" if int((i + 1) * val_fraction) > int(i * val_fraction) else "train")
@@ -397,14 +425,8 @@ def import_views(
         if writer.has(f"{v.scene}/{v.view}"):
             continue
         # Depth at the device's scale; a float source (EXR) at 0.1 mm.
-        scale = v.depth_scale
         gt = v.depth_gt if v.depth_gt is not None else np.zeros_like(v.depth_raw)
-        camera = CameraInfo(
-            v.intrinsics,
-            v.T_world_cam,
-            scale,
-            {**(v.sensor or {}), "source": v.source, "has_truth": v.depth_gt is not None},
-        )
+        camera = cameras[v.scene, v.view]
         writer.add(
             [
                 write_frame_files(

@@ -42,6 +42,7 @@ from synth.artifacts import GeometryPasses, SensorView
 from synth.artifacts.active_stereo import ActiveStereoConfig, ActiveStereoSimulator
 from synth.artifacts.parametric import ParametricConfig, degrade
 from synth.blender import BlenderConfig, ViewPasses, render_scene
+from synth.placement import part_choices
 from synth.sampler import SceneConfig, sample_scene
 from synth.scenes import SceneSpec
 from synth.scheduler import InlineBackend, ProcessBackend, RayBackend, run_jobs
@@ -300,6 +301,16 @@ def render_batch(
                 "this dataset was made with another seed or config; resuming into it would mix "
                 "batches: use the same --seed and --config, or a new --out",
             )
+    if scenes > 0 and not part_choices(cfg.scene.parts):
+        folder = cfg.scene.parts.cad_folder
+        raise ValueError(
+            "no part to place: scene.parts.families is empty and "
+            + (
+                f"the CAD folder {folder} has no usable file (reasons above)"
+                if folder
+                else "no scene.parts.cad_folder is set"
+            )
+        )
     writer = DatasetWriter(
         out, name=cfg.name, domain="synthetic", generator=generator, licence="CC0-1.0"
     )

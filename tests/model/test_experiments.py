@@ -13,7 +13,7 @@ from model.cli import main
 from model.experiments import SearchSpace, ablate, sim2real, suggest_config, tune_hparams
 from model.train import TrainConfig, read_log, train
 from realdata.config import load_config, to_dict
-from tests.conftest import make_toy_dataset
+from realdata.toy import make_toy_dataset
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = [

@@ -14,7 +14,7 @@ from model.network import DepthCompletionNet, ModelConfig
 from realdata.camera import CameraInfo, Intrinsics
 from realdata.config import to_dict
 from realdata.frames import decode_depth, encode_depth, iter_frames, read_png, write_png
-from tests.conftest import toy_view
+from realdata.toy import toy_view
 
 
 @pytest.fixture
@@ -70,7 +70,7 @@ def test_predict_on_png_pairs_reports_a_broken_pair(checkpoint, tmp_path, capsys
     (src / "c_depth.png").write_bytes(b"garbage")
     assert [p.name for p in find_pairs(src)] == ["a", "b", "c"]
     out = tmp_path / "pred"
-    assert _predict(checkpoint, src, out) == 0
+    assert _predict(checkpoint, src, out) == 1  # finished, one pair skipped
     assert sorted(p.name for p in out.glob("*.png")) == ["a.png", "b.png"]
     err = capsys.readouterr()
     assert "skipping broken pair c" in err.err and "c_rgb.png" in err.err
@@ -187,8 +187,8 @@ def test_onnx_export_matches_pytorch_within_1e4_m(checkpoint, tmp_path):
 
 
 def test_flip_averaging_makes_the_network_mirror_equivariant(checkpoint):
+    from model.checkpoint import load_network
     from model.inference import run_network
-    from model.train import load_network
 
     net = load_network(checkpoint).eval()
     g = torch.Generator().manual_seed(0)

@@ -10,7 +10,7 @@ from model.data import AugmentConfig, DataConfig
 from model.losses import LossConfig
 from model.network import ModelConfig
 from model.train import EvalConfig, OptimConfig, TrainConfig, read_log, train
-from tests.conftest import make_toy_dataset
+from realdata.toy import make_toy_dataset
 
 
 def tiny_run(loss: LossConfig) -> TrainConfig:

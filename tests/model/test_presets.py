@@ -13,7 +13,7 @@ from model.losses import completion_loss
 from model.network import DepthCompletionNet
 from model.train import TrainConfig
 from realdata.config import load_config
-from tests.conftest import toy_view
+from realdata.toy import toy_view
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 PRESETS = sorted(CONFIGS.glob("train/*.yaml")) + sorted(CONFIGS.glob("ablation/*/*.yaml"))

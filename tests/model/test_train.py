@@ -103,7 +103,8 @@ def test_dataset_order_does_not_depend_on_manifest_order(toy_dataset):
 
 
 def test_checkpoints_hold_every_state_and_best_follows_the_score(toy_dataset, tmp_path):
-    from model.train import EvalConfig, load_checkpoint
+    from model.checkpoint import load_checkpoint
+    from model.train import EvalConfig
 
     cfg = TrainConfig(
         optim=OptimConfig(steps=6, batch_size=2, lr=2e-3, warmup_steps=1),
