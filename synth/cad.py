@@ -64,8 +64,59 @@ CACHE_ENV = "METALDEPTH_CACHE"
 """Environment variable naming the metaldepth cache root (CAD meshes go in its ``cad/``)."""
 
 
+CAD_ROOT_ENV = "METALDEPTH_CAD_ROOT"
+"""Environment variable: CAD roots (``os.pathsep``-separated) where the relative CAD paths of
+a scene description are looked up first, e.g. on a machine the dataset was moved to."""
+
+_SCANNED_ROOTS: list[Path] = []
+
+
 class CadError(ValueError):
     """A CAD file that cannot be used as a part; the message names the file."""
+
+
+def register_cad_root(folder: str | Path) -> None:
+    """Make ``folder`` a CAD root of this process (:func:`scan_cad_folder` does it)."""
+    folder = Path(folder).resolve()
+    if folder not in _SCANNED_ROOTS:
+        _SCANNED_ROOTS.append(folder)
+
+
+def cad_roots() -> list[Path]:
+    """Where relative CAD paths are looked up: ``$METALDEPTH_CAD_ROOT``'s folders, then the
+    folders scanned in this process (the config's ``scene.parts.cad_folder``)."""
+    env = [Path(p) for p in os.environ.get(CAD_ROOT_ENV, "").split(os.pathsep) if p]
+    return [*env, *_SCANNED_ROOTS]
+
+
+def resolve_cad_file(path: str, sha256: str = "") -> Path:
+    """The file a scene description's CAD reference names: ``path`` relative to a CAD root
+    (:func:`cad_roots`) whose bytes have ``sha256`` (when given). An absolute ``path`` (scene
+    descriptions written before relative references) is taken as it is.
+
+    Raises:
+        CadError: no root holds the file, or the file there has other bytes.
+    """
+    if Path(path).is_absolute():
+        return Path(path)
+    roots = cad_roots()
+    changed = []
+    for root in roots:
+        cand = root / path
+        if cand.is_file():
+            if not sha256 or _file_sha256(cand) == sha256:
+                return cand
+            changed.append(str(cand))
+    where = ", ".join(map(str, roots)) or "none"
+    if changed:
+        raise CadError(
+            f"{changed[0]}: CAD file {path} has changed since the scene was sampled (sha256 "
+            f"{sha256[:12]}... expected); restore it or sample the scenes again"
+        )
+    raise CadError(
+        f"{path}: CAD file not found under the CAD roots ({where}); set scene.parts.cad_folder "
+        f"or {CAD_ROOT_ENV} to the folder that holds it"
+    )
 
 
 @dataclass(frozen=True)
@@ -102,9 +153,12 @@ class CadPart:
     mesh: trimesh.Trimesh = field(repr=False)
     info: CadInfo
 
-    def mesh_spec(self) -> MeshSpec:
-        """The scene description's reference to this part."""
-        return MeshSpec(kind="cad", params={"units_m": float(self.units_m)}, path=str(self.path))
+    def mesh_spec(self, root: Path) -> MeshSpec:
+        """The scene description's reference to this part: its path relative to the CAD root
+        ``root`` (the folder it was scanned in) and the SHA-256 of its bytes."""
+        rel = Path(self.path).resolve().relative_to(Path(root).resolve()).as_posix()
+        params = {"units_m": float(self.units_m)}
+        return MeshSpec(kind="cad", params=params, path=rel, sha256=self.info.sha256)
 
 
 class CadScan(NamedTuple):
@@ -112,9 +166,11 @@ class CadScan(NamedTuple):
 
     parts: list[CadPart]
     errors: list[tuple[Path, str]]
+    root: Path = Path(".")
+    """The scanned folder: the CAD root the mesh specs' paths are relative to."""
 
     def mesh_specs(self) -> list[MeshSpec]:
-        return [p.mesh_spec() for p in self.parts]
+        return [p.mesh_spec(self.root) for p in self.parts]
 
     def report(self) -> str:
         """One line per bad file (empty when every file was good)."""
@@ -376,4 +432,5 @@ def scan_cad_folder(
                 parts.append(load_cad_part(path, units_m, cache_dir, use_cache))
             except CadError as err:
                 errors.append((path, str(err)))
-    return CadScan(parts=parts, errors=errors)
+    register_cad_root(folder)
+    return CadScan(parts=parts, errors=errors, root=folder)

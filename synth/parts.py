@@ -865,18 +865,19 @@ def build_part(kind: str, params: Params) -> trimesh.Trimesh:
 def build_mesh(spec: MeshSpec) -> trimesh.Trimesh:
     """The mesh of a :class:`~synth.scenes.MeshSpec`, metres, centred on its bounding box.
 
-    ``kind == "cad"`` loads the user CAD file ``spec.path`` with ``spec.params["units_m"]``
+    ``kind == "cad"`` loads the user CAD file ``spec.path`` (relative to a CAD root, checked
+    against ``spec.sha256``: :func:`synth.cad.resolve_cad_file`) with ``spec.params["units_m"]``
     (metres per file unit) through :func:`synth.cad.load_cad` (validated, cached); any other
     kind is a procedural family built by :func:`build_part`.
     """
     if spec.kind == "cad":
-        from synth.cad import CadError, load_cad
+        from synth.cad import CadError, load_cad, resolve_cad_file
 
         if not spec.path:
             raise CadError("a 'cad' mesh spec needs a path")
         if "units_m" not in spec.params:
             raise CadError(f"{spec.path}: a 'cad' mesh spec needs params['units_m']")
-        return load_cad(spec.path, spec.params["units_m"])
+        return load_cad(resolve_cad_file(spec.path, spec.sha256), spec.params["units_m"])
     return build_part(spec.kind, spec.params)
 
 

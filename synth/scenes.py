@@ -72,12 +72,17 @@ class MeshSpec:
         kind: part family name, a key of ``synth.parts.PART_FAMILIES``, or ``"cad"``.
         params: the family's parameters, metres (angles in degrees, counts as floats); for
             ``"cad"``, ``{"units_m": metres per file unit}`` (0.001 for a file in mm).
-        path: the CAD file (STL, OBJ, PLY or GLB) for ``"cad"``; empty for a family.
+        path: the CAD file (STL, OBJ, PLY or GLB) for ``"cad"``, relative to a CAD root (the
+            config's ``scene.parts.cad_folder``, or ``$METALDEPTH_CAD_ROOT`` on another
+            machine), never absolute; empty for a family.
+        sha256: the CAD file's SHA-256 (hex), checked when it is loaded; empty for a family
+            (and then left out of the JSON).
     """
 
     kind: str
     params: dict[str, float]
     path: str = ""
+    sha256: str = ""
 
 
 @dataclass(frozen=True)
@@ -264,7 +269,11 @@ class SceneSpec:
     lighting_level: str = "bright"
 
     def to_dict(self) -> dict:
-        return json.loads(json.dumps(dataclasses.asdict(self)))
+        d = json.loads(json.dumps(dataclasses.asdict(self)))
+        for obj in d["objects"]:  # a family's mesh has no file: its JSON is as it always was
+            if not obj["mesh"]["sha256"]:
+                del obj["mesh"]["sha256"]
+        return d
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1, sort_keys=True)

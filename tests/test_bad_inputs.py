@@ -178,6 +178,22 @@ def case_unknown_config_key(tmp):
     return _train(_toy(tmp), tmp, "--set", "optim.nope=1"), "nope"
 
 
+def case_python_yaml_tag(tmp):
+    bad = tmp / "bad.yaml"
+    bad.write_text("seed: !!python/object/apply:os.system ['echo pwned']\n")
+    argv = ["train", "--config", str(bad), "--data", str(_toy(tmp)), "--out", str(tmp / "r")]
+    return ["model", *argv], "bad.yaml"
+
+
+def case_path_leaves_the_root(tmp):
+    ds = _toy(tmp)
+    lines = (ds / "frames.jsonl").read_text().splitlines()
+    rec = json.loads(lines[0])
+    rec["paths"]["rgb"] = "../../outside.png"
+    (ds / "frames.jsonl").write_text("\n".join([json.dumps(rec), *lines[1:]]) + "\n")
+    return ["realdata", "check", str(ds)], "frames.jsonl"
+
+
 def case_import_negative_focal(tmp):
     src = _capture(tmp / "cap", intrinsics=_intrinsics(fx=-60))
     return _import(src, tmp), "cam1/intrinsics.json"
@@ -245,6 +261,8 @@ CASES = [
     Case("missing camera.json", case_missing_camera, 1, "camera.json is missing"),
     Case("train with a broken frame", case_train_skips_a_broken_frame, 1, "skipping broken frame"),
     Case("unknown config key", case_unknown_config_key, 2, "nope"),
+    Case("!!python YAML tag", case_python_yaml_tag, 2, "bad.yaml"),
+    Case("manifest path leaves the root", case_path_leaves_the_root, 2, "leaves the root"),
     Case("import: fx < 0", case_import_negative_focal, 2, "focal lengths must be positive"),
     Case(
         "import: malformed intrinsics.json", case_import_malformed_intrinsics, 2, "not valid JSON"
@@ -300,3 +318,27 @@ def test_empty_truth_writes_valid_json_and_no_checkpoint_pretends(tmp_path, caps
     assert code == 1  # the val frames without truth are skipped, and counted
     summary = json.loads(out.out[out.out.index("{") :], parse_constant=pytest.fail)
     assert summary["skipped_frames"] == 2 and summary["best_score"] is None
+
+
+@pytest.mark.parametrize("method", ["network", "nearest", "joint_bilateral", "ip_basic"])
+def test_complete_api_never_invents_depth(method, tmp_path):
+    """``complete()``: +inf is a hole, no valid pixel gives an empty result, integer depth
+    (millimetres, usually) is refused, for the network as for the classical fills."""
+    from model.completers import get_completer
+    from model.inference import NetworkCompleter
+
+    c = (
+        NetworkCompleter(_checkpoint(tmp_path / "c.pt"), "cpu")
+        if method == "network"
+        else get_completer(method)
+    )
+    rgb = np.full((48, 64, 3), 90, np.uint8)
+    depth = np.full((48, 64), 0.6, np.float32)
+    with_inf = depth.copy()
+    with_inf[10:20, 10:20] = np.inf
+    out = c.complete(rgb, with_inf, None)
+    assert np.isfinite(out).all() and out.max() < 0.7  # the inf pixels are filled as holes
+    for empty in (np.zeros_like(depth), np.full_like(depth, np.nan)):
+        assert not c.complete(rgb, empty, None).any()
+    with pytest.raises(ValueError, match="uint16"):
+        c.complete(rgb, (depth * 1000).astype(np.uint16), None)

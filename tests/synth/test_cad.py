@@ -130,7 +130,9 @@ def test_folder_scan_returns_the_good_parts_and_reports_every_bad_file(tmp_path,
     assert set(bad) == set(expected_bad) - {"huge.stl"}  # 1000 mm is a plausible 1 m part
     for name, msg in bad.items():
         assert name in msg and expected_bad[name] in msg
-    assert [str(p.path) for p in scan.parts] == [s.path for s in scan.mesh_specs()]
+    specs = scan.mesh_specs()  # relative to the scanned folder, with the file's hash
+    assert [p.path.name for p in scan.parts] == [s.path for s in specs]
+    assert [p.info.sha256 for p in scan.parts] == [s.sha256 for s in specs]
     for name in bad:
         assert name in scan.report()
     with pytest.raises(CadError, match="nowhere"):
@@ -204,3 +206,34 @@ def test_scene_spec_with_a_cad_part_round_trips_through_json(tmp_path):
     obj = dataclasses.replace(scene.objects[0], mesh=mesh)
     scene = dataclasses.replace(scene, objects=(obj, *scene.objects[1:]))
     assert SceneSpec.from_json(scene.to_json()) == scene
+
+
+def test_scene_references_cad_files_relative_to_a_root_with_their_hash(tmp_path, monkeypatch):
+    """A dataset moved to another machine re-builds its CAD parts from
+    $METALDEPTH_CAD_ROOT; a file whose bytes changed is refused, naming it."""
+    import synth.cad
+    from synth.cad import CAD_ROOT_ENV
+
+    monkeypatch.setattr(synth.cad, "_SCANNED_ROOTS", [])  # the roots of this test alone
+    monkeypatch.setenv("METALDEPTH_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "parts"
+    folder.mkdir()
+    write_box(folder / "box.stl")
+    spec = scan_cad_folder(folder, 0.001, use_cache=False).mesh_specs()[0]
+    assert spec.path == "box.stl" and len(spec.sha256) == 64
+    moved = tmp_path / "elsewhere"
+    folder.rename(moved)
+    with pytest.raises(CadError, match="box.stl: CAD file not found under the CAD roots"):
+        build_mesh(spec)
+    monkeypatch.setenv(CAD_ROOT_ENV, str(moved))
+    np.testing.assert_allclose(sorted(build_mesh(spec).extents), sorted(np.array(BOX_MM) / 1000))
+    write_box(moved / "box.stl", size=(10.0, 10.0, 10.0))
+    with pytest.raises(CadError, match="has changed since the scene was sampled"):
+        build_mesh(spec)
+
+
+def test_a_family_scene_json_has_no_cad_fields():
+    from synth.sampler import SceneConfig, sample_scene
+
+    d = sample_scene(SceneConfig(), 0, 0).to_dict()
+    assert all("sha256" not in o["mesh"] for o in d["objects"])
