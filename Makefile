@@ -28,9 +28,11 @@ $(STAMP): pyproject.toml Makefile
 	touch $(STAMP)
 
 # The main job on the embedded default: render heaps of metal parts, train (with online
-# re-degradation), evaluate -> runs/demo/report.md. Each step resumes: a rerun skips finished
-# scenes and continues training from its checkpoint.
-DEMO_SCENES ?= 30
+# re-degradation, 4 minutes of training time), evaluate -> runs/demo/report.md. Each step
+# resumes: a rerun skips finished scenes and continues training from its checkpoint. 16 scenes
+# (13 to train on, 3 held out): online re-degradation draws a fresh artifact sample of every
+# frame at every step, so more renders buy little in 4 minutes.
+DEMO_SCENES ?= 16
 demo: $(STAMP)
 	$(BIN)/synth render --config configs/synth/pile.yaml --out runs/demo/data --scenes $(DEMO_SCENES) --seed 0 --workers 2
 	$(BIN)/model train --config configs/train/demo.yaml --data runs/demo/data --out runs/demo/train

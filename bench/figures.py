@@ -5,13 +5,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from realdata.colormap import colorize as rgb_colorize
+
 
 def colorize(values: np.ndarray, lo: float, hi: float, valid: np.ndarray) -> np.ndarray:
-    """(H, W) values -> (H, W, 3) BGR turbo colours over [lo, hi], black where not valid."""
-    t = np.clip((values - lo) / max(hi - lo, 1e-12), 0.0, 1.0)
-    img = cv2.applyColorMap((t * 255).round().astype(np.uint8), cv2.COLORMAP_TURBO)
-    img[~valid] = 0
-    return img
+    """(H, W) values -> (H, W, 3) BGR turbo colours over [lo, hi], black where not valid (for
+    ``cv2.imwrite``; :func:`realdata.colormap.colorize` in BGR order)."""
+    return rgb_colorize(values, lo, hi, valid)[..., ::-1].copy()
 
 
 def label(img: np.ndarray, text: str) -> np.ndarray:

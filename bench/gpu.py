@@ -391,11 +391,17 @@ def markdown(result: dict) -> str:
 
     t = s.get("train", {})
     if "gpu" in t:
-        g = t["gpu"]
+        g, cpu = t["gpu"], t.get("cpu", {})
+        base = (
+            fmt(g["fp32"]["samples_per_s"])
+            if not status(g)
+            else f"CPU fp32 {fmt(cpu['fp32']['samples_per_s'])}"
+            if "fp32" in cpu
+            else status(g)
+        )
         lines.append(
             f"| train | samples/s, fp16 autocast vs fp32, {t['size'][1]}x{t['size'][0]}, "
-            f"batch {t['batch']} | {status(g) or fmt(g['fp16']['samples_per_s'])} | "
-            f"{status(g) or fmt(g['fp32']['samples_per_s'])} | "
+            f"batch {t['batch']} | {status(g) or fmt(g['fp16']['samples_per_s'])} | {base} | "
             f"{fmt(g.get('ratio_fp16_over_fp32'), '.2f')} |"
         )
     for name, row in s.get("inference", {}).get("models", {}).items():

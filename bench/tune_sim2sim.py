@@ -140,7 +140,7 @@ def degrade_step(args, config: Path, out: Path, stage: str, timings: Timings) ->
 def train_step(args, data: Path, run_dir: Path, stage: str, timings: Timings) -> tuple[Path, str]:
     ckpt = run_dir / "checkpoints" / "last.pt"
     cmd = cli("model", "train", "--config", args.train_config, "--data", data, "--out", run_dir)
-    cmd += ["--device", args.device, "--set", f"optim.steps={args.steps}"]
+    cmd += ["--device", args.device, "--set", f"optim.steps={args.steps}", "optim.time_budget_s=0"]
     if ckpt.exists() and int(load_checkpoint(ckpt)["step"]) >= args.steps:
         print(f"{run_dir}: trained", file=sys.stderr)
     else:

@@ -8,6 +8,7 @@ measured depth | prediction | ground truth | error).
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from model.metrics import (
     material_names_from_scene,
 )
 from model.plots import line_plot, save_rgb
+from realdata.colormap import colorize
 from realdata.frames import FrameError, load_frame, read_manifest, report_broken_frame
 
 # The classical completers scored beside the network, in report order.
@@ -32,19 +34,12 @@ BASELINES = ("input", "nearest", "telea", "ip_basic", "joint_bilateral", "colori
 
 def colorize_depth(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """(H, W) metres -> (H, W, 3) uint8 RGB, turbo colour map over [lo, hi], black = no depth."""
-    t = np.clip((depth - lo) / max(hi - lo, 1e-6), 0, 1)
-    img = cv2.applyColorMap((t * 255).astype(np.uint8), cv2.COLORMAP_TURBO)[..., ::-1]
-    img = img.copy()
-    img[depth <= 0] = 0
-    return img
+    return colorize(depth, lo, hi)
 
 
 def colorize_error(err: np.ndarray, valid: np.ndarray, max_m: float) -> np.ndarray:
     """(H, W) absolute error, metres -> (H, W, 3) uint8 RGB (inferno over [0, max_m])."""
-    t = np.clip(err / max_m, 0, 1)
-    img = cv2.applyColorMap((t * 255).astype(np.uint8), cv2.COLORMAP_INFERNO)[..., ::-1].copy()
-    img[~valid] = 0
-    return img
+    return colorize(err, 0.0, max_m, valid, cmap="inferno")
 
 
 def sample_figure(
@@ -97,6 +92,15 @@ def _scene_materials(data: Path, scene: str, cache: dict) -> dict[int, str]:
     return cache[scene]
 
 
+def _progress(done: int, total: int, seconds: float, end: bool = False) -> None:
+    """``evaluate: n/N frames ... ETA`` on stderr, one line every 8 frames and at the end."""
+    if not (end or (done and done % 8 == 0)):
+        return
+    eta = int(seconds / done * (total - done)) if done else 0
+    line = f"evaluate: {done}/{total} frames, {seconds:.0f} s, ETA {eta // 60}m{eta % 60:02d}s"
+    print(line, file=sys.stderr, flush=True)
+
+
 def evaluate(
     checkpoint: str | Path,
     data: str | Path,
@@ -130,7 +134,10 @@ def evaluate(
         report_broken_frame(rec, err)
         skipped.append({"frame": rec.id, "error": str(err)})
 
+    total = sum(1 for r in read_manifest(data) if r.split == split)
+    t_start = time.perf_counter()
     for frame in _iter_eval_frames(data, split, skip):
+        _progress(n, total, time.perf_counter() - t_start)
         material = frame.extras.get("material")
         names = (
             _scene_materials(data, frame.record.scene, materials) if material is not None else None
@@ -156,6 +163,7 @@ def evaluate(
             cv2.imwrite(str(p), fig[..., ::-1])
             fig_paths.append(p.relative_to(out).as_posix())
         n += 1
+    _progress(n, total, time.perf_counter() - t_start, end=True)
     if n == 0:
         raise ValueError(f"{data / 'frames.jsonl'}: no frames in split {split!r}")
     result = {

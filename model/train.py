@@ -1,9 +1,10 @@
 """The shared trainer: mixed-domain batches, checkpoints, exact resume, evaluation, DDP.
 
-A short loop with hooks. Every step's batch is drawn by :class:`model.data.MixedBatchSampler`
-from a generator seeded by ``(seed, step)`` (domains by their configured weights, then frames,
-then a per-sample augmentation seed), so a run killed and resumed from its last checkpoint
-sees exactly the batches of an uninterrupted one, whatever the number of loader workers.
+A short loop; everything around the step is a hook (:mod:`model.hooks`). Every step's
+batch is drawn by :class:`model.data.MixedBatchSampler` from a generator seeded by
+``(seed, step)`` (domains by their configured weights, then frames, then a per-sample
+augmentation seed), so a run killed and resumed from its last checkpoint sees exactly the
+batches of an uninterrupted one, whatever the number of loader workers.
 The resolved config is written to the run folder before training starts.
 
 Run folder::
@@ -16,7 +17,7 @@ Run folder::
     checkpoints/step_N.pt       every ``keep_every`` steps (0 = none)
     tensorboard/                scalars and image grids (RGB | input | prediction | truth | error)
 
-Under ``torchrun`` (``WORLD_SIZE`` > 1) the model is wrapped in DistributedDataParallel (NCCL
+Under ``torchrun`` (one rank or more) the model is wrapped in DistributedDataParallel (NCCL
 on GPUs, gloo on CPU); each rank takes its slice of the global batch; rank 0 alone writes.
 """
 
@@ -24,16 +25,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import torch
-import torch.distributed as dist
 
 from model.checkpoint import load_checkpoint, resolve_device, save_checkpoint
 from model.data import (
@@ -43,6 +41,14 @@ from model.data import (
     SourceConfig,
     build_loader,
 )
+from model.distributed import (
+    Dist,
+    barrier,
+    broadcast_flag,
+    init_distributed,
+    mean_over_ranks,
+)
+from model.hooks import Hook, StepFunction, TensorBoard, default_hooks, fill_warnings
 from model.losses import LossConfig, completion_loss
 from model.network import DepthCompletionNet, ModelConfig
 from realdata import __version__
@@ -206,54 +212,6 @@ def _schedule_position(step: int, seconds: float, cfg: OptimConfig) -> float:
     return cfg.warmup_steps + frac * max(0, cfg.steps - cfg.warmup_steps)
 
 
-# ----------------------------------------------------------------------------- distributed
-
-
-@dataclass(frozen=True)
-class Dist:
-    """This process's place in a (possibly single-process) run; ``distributed``: in a
-    ``torchrun`` process group (also with one rank), the model wrapped in DDP."""
-
-    rank: int = 0
-    world_size: int = 1
-    local_rank: int = 0
-    distributed: bool = False
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-
-def init_distributed(device: torch.device) -> tuple[Dist, torch.device]:
-    """Join the ``torchrun`` process group (NCCL on CUDA, else gloo) when launched by torchrun
-    (``TORCHELASTIC_RUN_ID`` set; one rank too, which runs the DDP path on one device) or with
-    ``WORLD_SIZE`` > 1; the device becomes ``cuda:LOCAL_RANK`` on GPUs."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world <= 1 and "TORCHELASTIC_RUN_ID" not in os.environ:
-        return Dist(), device
-    rank, local = int(os.environ["RANK"]), int(os.environ.get("LOCAL_RANK", "0"))
-    if device.type == "cuda":
-        device = torch.device("cuda", local)
-        torch.cuda.set_device(device)
-    if not dist.is_initialized():
-        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
-    return Dist(rank, world, local, distributed=True), device
-
-
-def _mean_over_ranks(values: list[torch.Tensor], d: Dist) -> list[float]:
-    """Scalars averaged over the ranks: one collective and one host sync for all of them."""
-    t = torch.stack([v.detach().float() for v in values])
-    if d.world_size > 1:
-        dist.all_reduce(t)
-        t = t / d.world_size
-    return t.tolist()
-
-
-def _barrier(d: Dist) -> None:
-    if d.world_size > 1:
-        dist.barrier()
-
-
 # ----------------------------------------------------------------------------- the loop
 
 
@@ -277,9 +235,6 @@ class TrainState:
     """Training time so far (steps and loader waits; not evaluation, checkpoints, hooks)."""
 
 
-Hook = Callable[[TrainState], None]
-
-
 def _sources(cfg: TrainConfig, data: str | Path | list | None) -> tuple[SourceConfig, ...]:
     paths = [] if data is None else [data] if isinstance(data, str | Path) else list(data)
     if cfg.data.sources and paths:
@@ -293,20 +248,131 @@ def _sources(cfg: TrainConfig, data: str | Path | list | None) -> tuple[SourceCo
     return cfg.data.sources
 
 
+class Trainer:
+    """One run's network, optimiser, schedule, gradient scaler and :class:`TrainState`, and its
+    step; the hooks (:mod:`model.hooks`) do everything around the step."""
+
+    def __init__(self, cfg: TrainConfig, sources, out: Path, d: Dist, dev: torch.device):
+        self.cfg, self.sources, self.out, self.d, self.dev = cfg, sources, out, d, dev
+        self.ckpt_path = out / "checkpoints" / "last.pt"
+        torch.manual_seed(cfg.seed)
+        net = DepthCompletionNet(cfg.model).to(dev)
+        if d.world_size > 1 and dev.type == "cuda" and cfg.model.norm == "batch":
+            net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
+        self.net = net
+        self.opt = make_optimizer(cfg.optim, net)
+        self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, lambda s: _lr_factor(s, cfg.optim))
+        self.use_amp = cfg.optim.amp and dev.type == "cuda"
+        self.scaler = torch.amp.GradScaler("cuda", enabled=self.use_amp)
+        self.state = TrainState(cfg, out, net)
+        self.timed = cfg.optim.time_budget_s > 0
+        self.pixel_scale: dict = {}
+        self.model = net  # what the step calls: the DDP wrapper when distributed (see start)
+        self.tb: TensorBoard | None = None
+        self.evaluator = None  # set by the Validation hook on rank 0
+        self.last = False  # whether the step just made is the run's last
+        self.seconds_per_step = 0.0
+
+    def resume(self, ckpt: dict) -> None:
+        """Network, optimiser, schedule, scaler, RNG and counters of a ``last.pt``."""
+        s = self.state
+        self.net.load_state_dict(ckpt["model"])
+        self.opt.load_state_dict(ckpt["optimizer"])
+        self.sched.load_state_dict(ckpt["scheduler"])
+        self.scaler.load_state_dict(ckpt["scaler"])
+        torch.set_rng_state(ckpt["rng_cpu"].cpu())
+        if self.dev.type == "cuda" and "rng_cuda" in ckpt:
+            torch.cuda.set_rng_state(ckpt["rng_cuda"].cpu(), self.dev)
+        s.step = int(ckpt["step"])
+        s.best_score = float(ckpt["best_score"])
+        s.best_step = int(ckpt["best_step"])
+        s.bad_evals = int(ckpt["bad_evals"])
+        s.train_seconds = float(ckpt.get("train_seconds", 0.0))
+
+    def start(self) -> None:
+        """Wrap the network in DDP when distributed (after a resume loaded its weights)."""
+        if self.d.distributed:
+            ids = [self.dev.index] if self.dev.type == "cuda" else None
+            self.model = torch.nn.parallel.DistributedDataParallel(self.net, device_ids=ids)
+
+    def save(self, path: Path) -> None:
+        """Everything an exact resume needs, at ``path`` (rank 0 only)."""
+        if not self.d.main:
+            return
+        s = self.state
+        obj = {
+            "step": s.step,
+            "model": self.net.state_dict(),
+            "optimizer": self.opt.state_dict(),
+            "scheduler": self.sched.state_dict(),
+            "scaler": self.scaler.state_dict(),
+            "rng_cpu": torch.get_rng_state(),
+            "best_score": s.best_score,
+            "best_step": s.best_step,
+            "bad_evals": s.bad_evals,
+            "train_seconds": s.train_seconds,
+            "model_config": to_dict(self.cfg.model),
+            "train_config": to_dict(self.cfg),
+            "pixel_scale": self.pixel_scale,
+            "package_version": __version__,
+        }
+        if self.dev.type == "cuda":
+            obj["rng_cuda"] = torch.cuda.get_rng_state(self.dev)
+        save_checkpoint(obj, path)
+
+    def step(self, batch: dict[str, torch.Tensor]) -> None:
+        """One optimiser step on ``batch``; updates the state (loss averaged over ranks)."""
+        cfg, s, opt = self.cfg, self.state, self.opt
+        if self.timed:  # the schedule follows the training time spent
+            pos = _schedule_position(s.step, s.train_seconds, cfg.optim)
+            for g in opt.param_groups:
+                g["lr"] = cfg.optim.lr * _lr_factor(pos, cfg.optim)
+        batch = {k: v.to(self.dev, non_blocking=True) for k, v in batch.items()}
+        with torch.autocast(self.dev.type, dtype=torch.float16, enabled=self.use_amp):
+            outp = self.model(batch["rgb"], batch["fill"], batch["mask"], all_outputs=True)
+        loss, terms = completion_loss(
+            cfg.loss,
+            batch,
+            outp.depth.float(),
+            [e.float() for e in outp.early],
+            None if outp.rgb is None else outp.rgb.float(),
+        )
+        opt.zero_grad(set_to_none=True)
+        self.scaler.scale(loss).backward()
+        if cfg.optim.grad_clip > 0:
+            self.scaler.unscale_(opt)
+            torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.optim.grad_clip)
+        self.scaler.step(opt)
+        self.scaler.update()
+        lr_used = opt.param_groups[0]["lr"]
+        self.sched.step()
+        s.step += 1
+        s.loss, *term_values = mean_over_ranks([loss, *terms.values()], self.d)
+        s.terms = dict(zip(terms, term_values, strict=True))
+        s.lr = lr_used if self.timed else self.sched.get_last_lr()[0]
+
+    def budget_spent(self) -> bool:
+        """Whether the time budget is spent, as rank 0 measured it (all ranks stop together)."""
+        spent = self.state.train_seconds >= self.cfg.optim.time_budget_s
+        return broadcast_flag(spent, self.d, self.dev)
+
+
 def train(
     cfg: TrainConfig,
     data: str | Path | list | None,
     out: str | Path,
     device: str = "auto",
     max_steps: int | None = None,
-    hooks: list[Hook] | None = None,
+    hooks: list[Hook | Callable[[TrainState], None]] | None = None,
 ) -> dict:
     """Train on the ``train`` split of the data sources; write everything under ``out``.
 
     ``data``: one or more frame-format dataset roots (each a source of weight 1), or None to
     use ``cfg.data.sources``. Resumes from ``out/checkpoints/last.pt`` when it exists.
     ``max_steps`` stops early (at that global step) after checkpointing, as a kill would: used
-    to test exact resume. ``hooks`` run after every step, on every rank.
+    to test exact resume. ``hooks``: :class:`model.hooks.Hook` objects, or plain ``f(state)``
+    called after every step; they run after the trainer's own (:func:`model.hooks.default_hooks`),
+    on every rank.
 
     Returns a summary: final step, first and last losses, seconds per step, best score/step.
     """
@@ -322,9 +388,7 @@ def train(
             f"{ckpt_path}: this run folder holds a run with another config "
             f"(see {out / 'config.yaml'}); resume with the same config or use a new --out"
         )
-    aug = cfg.data.augment
-    train_set = MixedDataset(sources, "train", cfg.model.fill, aug, cfg.data.cache)
-    pixel_scale = train_set.pixel_scale()  # read by inference on other cameras
+    train_set = MixedDataset(sources, "train", cfg.model.fill, cfg.data.augment, cfg.data.cache)
     if d.main:
         write_resolved(
             cfg,
@@ -336,60 +400,16 @@ def train(
                 "world_size": d.world_size,
             },
         )
-    torch.manual_seed(cfg.seed)
-    net = DepthCompletionNet(cfg.model).to(dev)
-    if d.world_size > 1 and dev.type == "cuda" and cfg.model.norm == "batch":
-        net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
-    opt = make_optimizer(cfg.optim, net)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: _lr_factor(s, cfg.optim))
-    use_amp = cfg.optim.amp and dev.type == "cuda"
-    scaler = torch.amp.GradScaler("cuda", enabled=use_amp)
-    state = TrainState(cfg, out, net)
+    tr = Trainer(cfg, sources, out, d, dev)
+    tr.pixel_scale = train_set.pixel_scale()  # read by inference on other cameras
+    state = tr.state
     if ckpt is not None:
-        net.load_state_dict(ckpt["model"])
-        opt.load_state_dict(ckpt["optimizer"])
-        sched.load_state_dict(ckpt["scheduler"])
-        scaler.load_state_dict(ckpt["scaler"])
-        torch.set_rng_state(ckpt["rng_cpu"].cpu())
-        if dev.type == "cuda" and "rng_cuda" in ckpt:
-            torch.cuda.set_rng_state(ckpt["rng_cuda"].cpu(), dev)
-        state.step = int(ckpt["step"])
-        state.best_score = float(ckpt["best_score"])
-        state.best_step = int(ckpt["best_step"])
-        state.bad_evals = int(ckpt["bad_evals"])
-        state.train_seconds = float(ckpt.get("train_seconds", 0.0))
+        tr.resume(ckpt)
         if d.main:
             print(f"resuming {ckpt_path} at step {state.step}", file=sys.stderr)
             _truncate_jsonl(out / "log.jsonl", state.step)
             _truncate_jsonl(out / "eval.jsonl", state.step)
-    model = net
-    if d.distributed:
-        ids = [dev.index] if dev.type == "cuda" else None
-        model = torch.nn.parallel.DistributedDataParallel(net, device_ids=ids)
-
-    def checkpoint(path: Path) -> None:
-        if not d.main:
-            return
-        obj = {
-            "step": state.step,
-            "model": net.state_dict(),
-            "optimizer": opt.state_dict(),
-            "scheduler": sched.state_dict(),
-            "scaler": scaler.state_dict(),
-            "rng_cpu": torch.get_rng_state(),
-            "best_score": state.best_score,
-            "best_step": state.best_step,
-            "bad_evals": state.bad_evals,
-            "train_seconds": state.train_seconds,
-            "model_config": to_dict(cfg.model),
-            "train_config": to_dict(cfg),
-            "pixel_scale": pixel_scale,
-            "package_version": __version__,
-        }
-        if dev.type == "cuda":
-            obj["rng_cuda"] = torch.cuda.get_rng_state(dev)
-        save_checkpoint(obj, path)
-
+    tr.start()
     stop = cfg.optim.steps if max_steps is None else min(max_steps, cfg.optim.steps)
     sampler = MixedBatchSampler(
         train_set.domains,
@@ -402,82 +422,43 @@ def train(
         world_size=d.world_size,
     )
     loader = build_loader(train_set, sampler, cfg.data.workers, pin_memory=dev.type == "cuda")
-    evaluator = _Evaluator(cfg, sources, dev) if d.main else None
-    tb = _TensorBoard(out / "tensorboard") if (cfg.tensorboard and d.main) else None
-    progress = _Progress(cfg.optim.steps, cfg.log_every, state.step) if d.main else None
-    all_hooks = list(hooks or [])
-    log = open(out / "log.jsonl", "a") if d.main else None
-    net.train()
-    timed = cfg.optim.time_budget_s > 0
+    tr.tb = TensorBoard(out / "tensorboard") if (cfg.tensorboard and d.main) else None
+    all_hooks = default_hooks() + [
+        h if isinstance(h, Hook) else StepFunction(h) for h in (hooks or [])
+    ]
+    for h in all_hooks:
+        h.before_train(tr)
+    tr.net.train()
     t0, done, first = time.perf_counter(), 0, None
     t_iter = t0
     try:
         for batch in loader:
-            if timed:  # the schedule follows the training time spent
-                pos = _schedule_position(state.step, state.train_seconds, cfg.optim)
-                for g in opt.param_groups:
-                    g["lr"] = cfg.optim.lr * _lr_factor(pos, cfg.optim)
-            batch = {k: v.to(dev, non_blocking=True) for k, v in batch.items()}
-            with torch.autocast(dev.type, dtype=torch.float16, enabled=use_amp):
-                outp = model(batch["rgb"], batch["fill"], batch["mask"], all_outputs=True)
-            loss, terms = completion_loss(
-                cfg.loss,
-                batch,
-                outp.depth.float(),
-                [e.float() for e in outp.early],
-                None if outp.rgb is None else outp.rgb.float(),
-            )
-            opt.zero_grad(set_to_none=True)
-            scaler.scale(loss).backward()
-            if cfg.optim.grad_clip > 0:
-                scaler.unscale_(opt)
-                torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.optim.grad_clip)
-            scaler.step(opt)
-            scaler.update()
-            lr_used = opt.param_groups[0]["lr"]
-            sched.step()
-            state.step += 1
+            tr.step(batch)
             done += 1
-            state.loss, *term_values = _mean_over_ranks([loss, *terms.values()], d)
-            state.terms = dict(zip(terms, term_values, strict=True))
-            state.lr = lr_used if timed else sched.get_last_lr()[0]
             state.train_seconds += time.perf_counter() - t_iter
             first = state.loss if first is None else first
-            if d.main:
-                record = {"step": state.step, "loss": state.loss, "lr": state.lr}
-                record.update({f"loss_{k}": v for k, v in state.terms.items()})
-                log.write(json.dumps(record) + "\n")
-                if tb is not None:
-                    tb.scalars(state.step, {"train/loss": state.loss, "train/lr": state.lr})
-                    tb.scalars(state.step, {f"train/{k}": v for k, v in state.terms.items()})
-                progress.update(state, (time.perf_counter() - t0) / done)
-            last = state.step == stop or (timed and _budget_spent(state, d, dev))
-            if (cfg.eval.every and state.step % cfg.eval.every == 0) or last:
-                _evaluate_and_track(state, evaluator, tb, checkpoint, out, net, d, dev)
-            if d.main and (state.step % cfg.checkpoint_every == 0 or last or state.stop):
-                log.flush()
-                checkpoint(ckpt_path)
-            if d.main and cfg.keep_every and state.step % cfg.keep_every == 0:
-                checkpoint(out / "checkpoints" / f"step_{state.step:07d}.pt")
-            for hook in all_hooks:
-                hook(state)
+            tr.seconds_per_step = (time.perf_counter() - t0) / done
+            tr.last = state.step == stop or (tr.timed and tr.budget_spent())
+            for h in all_hooks:
+                h.after_step(tr)
             if state.stop:
                 if d.main:
                     print(f"early stop at step {state.step}", file=sys.stderr)
                 break
-            if last:
+            if tr.last:
                 break
             t_iter = time.perf_counter()
     finally:
-        if log is not None:
-            log.close()
-        if tb is not None:
-            tb.close()
-    _barrier(d)
+        for h in all_hooks:
+            h.after_train(tr)
+        if tr.tb is not None:
+            tr.tb.close()
+    barrier(d)
     evals = out / "eval.jsonl"
     warnings = fill_warnings(read_log(out, "eval.jsonl")) if d.main and evals.exists() else []
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
+    ev = tr.evaluator
     return {
         "warnings": warnings,
         "static_frames": train_set.static_frames,
@@ -490,16 +471,8 @@ def train(
         "best_score": state.best_score if math.isfinite(state.best_score) else None,
         "best_step": state.best_step,
         "early_stopped": state.stop,
-        "skipped_frames": len(train_set.skipped) + (len(evaluator.skipped) if evaluator else 0),
+        "skipped_frames": len(train_set.skipped) + (len(ev.skipped) if ev else 0),
     }
-
-
-def _budget_spent(state: TrainState, d: Dist, dev: torch.device) -> bool:
-    """Whether the time budget is spent, as rank 0 measured it (all ranks stop together)."""
-    spent = torch.tensor([float(state.train_seconds >= state.cfg.optim.time_budget_s)], device=dev)
-    if d.world_size > 1:
-        dist.broadcast(spent, 0)
-    return bool(spent.item())
 
 
 def make_optimizer(cfg: OptimConfig, net: torch.nn.Module) -> torch.optim.Optimizer:
@@ -509,218 +482,6 @@ def make_optimizer(cfg: OptimConfig, net: torch.nn.Module) -> torch.optim.Optimi
             net.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay
         )
     return torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-
-
-def _evaluate_and_track(state, evaluator, tb, checkpoint, out, net, d, dev) -> None:
-    """Rank 0 evaluates; the score, best checkpoint and early-stop decision are shared."""
-    stop = torch.zeros(1, device=dev)
-    if d.main:
-        result = evaluator.run(net)
-        score = result["score"]
-        state.history.append({"step": state.step, **result})
-        with open(out / "eval.jsonl", "a") as f:
-            f.write(json.dumps({"step": state.step, **result}) + "\n")
-        if tb is not None:
-            tb.scalars(state.step, {"val/score": score})
-            for dom, m in result["domains"].items():
-                tb.scalars(state.step, {f"val/{dom}/{k}": v for k, v in m.items()})
-            if evaluator.grid is not None:
-                tb.image(state.step, "val/samples", evaluator.grid)
-        if score < state.best_score:
-            state.best_score, state.best_step, state.bad_evals = score, state.step, 0
-            checkpoint(out / "checkpoints" / "best.pt")
-        else:
-            state.bad_evals += 1
-        pat = state.cfg.eval.patience
-        stop[0] = float(pat > 0 and state.bad_evals >= pat)
-    if d.world_size > 1:
-        dist.broadcast(stop, 0)
-    state.stop = bool(stop.item())
-    net.train()
-
-
-class _Evaluator:
-    """Validation on the val split of the sources: pooled MAE per domain in the configured
-    region, weighted into the score; the same for the input fill, once, to tell whether the
-    network ever left it."""
-
-    def __init__(self, cfg: TrainConfig, sources, dev: torch.device):
-        self.cfg, self.dev = cfg, dev
-        self.skipped: list[tuple[str, str]] = []
-        try:
-            self.data = MixedDataset(sources, "val", cfg.model.fill, None, cfg.data.cache)
-            self.skipped = self.data.skipped
-        except ValueError as err:
-            print(f"no validation: {err}", file=sys.stderr)
-            self.data = None
-            self.skipped = getattr(err, "skipped", [])
-        self.weights = {}
-        self.grid = None
-        self.fill_result: dict | None = None
-        self.region = cfg.eval.region
-        if self.data is not None:
-            self.weights = self.data.domain_weights("val_weight")
-            per_domain: dict[str, list[int]] = {}
-            for i, dom in enumerate(self.data.domains):
-                per_domain.setdefault(dom, []).append(i)
-            k = cfg.eval.max_frames
-            self.indices = sorted(i for idx in per_domain.values() for i in (idx[:k] if k else idx))
-            fill_metrics = self._metrics(lambda b: b["fill"])
-            self.fill_result = self._summary(fill_metrics)
-            if not math.isfinite(self.fill_result["score"]) and self.region != "holes":
-                print(
-                    f"warning: eval.region {self.region!r} is empty on the val frames (no "
-                    "pixel of it in any of them: no parts in the ground truth?); the best "
-                    "checkpoint is chosen on 'holes' instead",
-                    file=sys.stderr,
-                )
-                self.region = "holes"
-                self.fill_result = self._summary(fill_metrics)
-
-    @torch.no_grad()
-    def run(self, net: torch.nn.Module) -> dict:
-        if self.data is None:
-            return {"score": float("nan"), "domains": {}, "frames": 0}
-        net.eval()
-        result = self._summary(
-            self._metrics(lambda b: net(b["rgb"], b["fill"], b["mask"]), grid=True)
-        )
-        result["fill"] = {k: self.fill_result[k] for k in ("score", "holes_MAE", "parts_holes_MAE")}
-        return result
-
-    def _metrics(self, predict, grid: bool = False) -> dict:
-        """One pass over the val frames: ``MetricsAccumulator.result()`` of ``predict``."""
-        from model.metrics import MetricsAccumulator
-
-        acc = MetricsAccumulator()
-        first = None
-        for i in self.indices:
-            s = self.data[i]
-            b = {k: v[None].to(self.dev) for k, v in s.items()}
-            pred = predict(b)[0, 0].float().cpu().numpy()
-            raw, gt = s["depth_raw"][0].numpy(), s["depth_gt"][0].numpy()
-            parts = s["parts"][0].numpy().astype(np.uint8)
-            acc.add(pred, raw, gt, domain=self.data.domains[i], instance=parts)
-            if first is None:
-                first = (s, pred)
-        if grid:
-            self.grid = _sample_grid(*first) if first is not None else None
-        return acc.result()
-
-    def _summary(self, r: dict) -> dict:
-        """The score (weighted pooled MAE over domains in ``self.region``) and the per-domain
-        figures of one pass's metrics."""
-        region = self.region
-        domains = {
-            g.split(":", 1)[1]: {
-                "MAE": r[g][region]["pooled"]["MAE"],
-                "RMSE": r[g][region]["pooled"]["RMSE"],
-                "holes_MAE": r[g]["holes"]["pooled"]["MAE"],
-                "parts_holes_MAE": r[g]["parts_holes"]["pooled"]["MAE"],
-            }
-            for g in r
-            if g.startswith("domain:")
-        }
-        num = sum(self.weights.get(k, 0.0) * m["MAE"] for k, m in domains.items())
-        den = sum(self.weights.get(k, 0.0) for k in domains if np.isfinite(domains[k]["MAE"]))
-        return {
-            "score": num / den if den else float("nan"),
-            "region": region,
-            "holes_MAE": r["all"]["holes"]["pooled"]["MAE"],
-            "parts_holes_MAE": r["all"]["parts_holes"]["pooled"]["MAE"],
-            "domains": domains,
-            "frames": len(self.indices),
-        }
-
-
-def fill_warnings(history: list[dict], tolerance: float = 0.01) -> list[str]:
-    """Warnings about evaluations (``eval.jsonl`` lines with the fill's scores) in which the
-    network's holes MAE never left the fill it corrects (within ``tolerance``, relative), or
-    never beat it: the run learned nothing on the holes, whatever its other figures."""
-    rows = [
-        h for h in history if "fill" in h and math.isfinite(h["fill"].get("holes_MAE", math.nan))
-    ]
-    if not rows:
-        return []
-    ref = rows[0]["fill"]["holes_MAE"]
-    nets = [h["holes_MAE"] for h in rows if math.isfinite(h.get("holes_MAE", math.nan))]
-    if not nets or ref <= 0:
-        return []
-    best = min(nets)
-    if all(abs(n - ref) <= tolerance * ref for n in nets):
-        return [
-            f"the network's holes MAE never left its fill in {len(nets)} evaluation(s): "
-            f"best {best * 1000:.2f} mm, fill {ref * 1000:.2f} mm (within {tolerance:.0%}); "
-            "it has learned nothing on the holes"
-        ]
-    if best >= ref:
-        return [
-            f"the network never beat its fill on holes: best {best * 1000:.2f} mm, fill "
-            f"{ref * 1000:.2f} mm"
-        ]
-    return []
-
-
-def _sample_grid(sample: dict, pred: np.ndarray) -> np.ndarray:
-    """(H, 5W, 3) uint8: RGB | input | prediction | ground truth | error."""
-    from model.evaluate import sample_figure
-
-    rgb = (sample["rgb"].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
-    return sample_figure(
-        rgb, sample["depth_raw"][0].numpy(), pred, sample["depth_gt"][0].numpy(), 0.02
-    )
-
-
-class _TensorBoard:
-    """TensorBoard scalars and images; silently off (with one message) without tensorboard."""
-
-    def __init__(self, path: Path):
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-        except ImportError as err:
-            print(f"tensorboard logging off: {err}", file=sys.stderr)
-            self.w = None
-            return
-        self.w = SummaryWriter(str(path))
-
-    def scalars(self, step: int, values: dict[str, float]) -> None:
-        if self.w is not None:
-            for k, v in values.items():
-                if np.isfinite(v):
-                    self.w.add_scalar(k, v, step)
-
-    def image(self, step: int, tag: str, img: np.ndarray) -> None:
-        if self.w is not None:
-            self.w.add_image(tag, img, step, dataformats="HWC")
-
-    def close(self) -> None:
-        if self.w is not None:
-            self.w.close()
-
-
-class _Progress:
-    """A progress bar with ETA on stderr (one line every ``every`` steps when not a tty)."""
-
-    def __init__(self, total: int, every: int, start: int):
-        self.total, self.every, self.start = total, max(1, every), start
-        self.tty = sys.stderr.isatty()
-
-    def update(self, state: TrainState, sec_per_step: float) -> None:
-        s = state.step
-        if not self.tty and s % self.every and s != self.total:
-            return
-        budget = state.cfg.optim.time_budget_s
-        frac = min(1.0, state.train_seconds / budget) if budget > 0 else s / self.total
-        bar = "#" * int(frac * 24) + "." * (24 - int(frac * 24))
-        eta = budget - state.train_seconds if budget > 0 else sec_per_step * (self.total - s)
-        eta = max(0.0, eta)
-        done = f"{state.train_seconds / 60:.1f}/{budget / 60:.1f} min" if budget > 0 else ""
-        line = (
-            f"[{bar}] {s}/{self.total} {done} loss {state.loss * 1000:.2f} mm lr {state.lr:.2e} "
-            f"{sec_per_step:.2f} s/step ETA {int(eta // 60)}m{int(eta % 60):02d}s"
-        )
-        end = "\n" if (not self.tty or s == self.total) else ""
-        print(("\r" if self.tty else "") + line, end=end, file=sys.stderr, flush=True)
 
 
 def _truncate_jsonl(path: Path, step: int) -> None:

@@ -71,8 +71,6 @@ class Intrinsics:
 
 # RealSense D415 colour imager at its native 1280x720 (69 x 42 degree field of view).
 D415_COLOR = Intrinsics(fx=920.0, fy=920.0, cx=639.5, cy=359.5, width=1280, height=720)
-# Distance between the D415's two IR imagers, metres.
-D415_BASELINE_M = 0.055
 
 
 @dataclass(frozen=True)

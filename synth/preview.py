@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from realdata.colormap import colorize
 from realdata.frames import write_png
 from synth.artifacts import GeometryPasses
 from synth.artifacts.parametric import degrade
@@ -22,10 +23,7 @@ from synth.sampler import sample_scene
 
 
 def _depth_tile(depth: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    t = np.clip((depth - lo) / max(hi - lo, 1e-6), 0, 1)
-    img = cv2.applyColorMap((t * 255).astype(np.uint8), cv2.COLORMAP_TURBO)[..., ::-1].copy()
-    img[depth <= 0] = 0
-    return img
+    return colorize(depth, lo, hi)
 
 
 def _caption(img: np.ndarray, text: str, y: int) -> None:

@@ -48,7 +48,7 @@ from synth.artifact_stats import (
 )
 from synth.artifacts import GeometryPasses, SensorView
 from synth.artifacts.parametric import ParametricConfig, degrade
-from synth.scenes import SceneSpec
+from synth.scenes import SceneSpec, SensorSpec
 
 TUNABLE: dict[str, tuple[float, float]] = {
     "edge_band_px": (0.0, 6.0),
@@ -154,7 +154,7 @@ def _scene(root: Path, scene: str) -> SceneSpec | None:
 
 def _sensor_from_camera(camera: CameraInfo) -> SensorView:
     s = camera.sensor
-    baseline = float(s.get("baseline_m", 0.055))
+    baseline = float(s.get("baseline_m", SensorSpec().baseline_m))  # the D415 default
     ir_left = (0.0, 0.0, 0.0)
     if "T_world_ir_left" in s:
         T = np.linalg.inv(camera.T_world_cam) @ np.asarray(s["T_world_ir_left"])

@@ -149,6 +149,18 @@ def case_nan_principal_point(tmp):
     return ["realdata", "check", str(ds)], "camera.json"
 
 
+def case_fuse_wrong_units(tmp):
+    ds = _toy(tmp)
+    _rewrite_depth(ds, "depth_raw", lambda u: u // 10)
+    return ["realdata", "fuse", str(ds), "--out", str(tmp / "fused")], "depth_raw.png"
+
+
+def case_fuse_nan_principal_point(tmp):
+    ds = _toy(tmp)
+    _edit_cameras(ds, lambda c: c["intrinsics"].update(cx=float("nan")))
+    return ["realdata", "fuse", str(ds), "--out", str(tmp / "fused")], "camera.json"
+
+
 def case_torn_manifest(tmp):
     ds = _toy(tmp)
     with open(ds / "frames.jsonl", "a") as f:
@@ -256,6 +268,8 @@ CASES = [
     Case("whole metres in uint16", case_whole_metres_in_uint16, 2, "metres stored as uint16"),
     Case("all-zero depth_gt", case_empty_truth, 2, "no valid ground truth"),
     Case("camera.json cx NaN", case_nan_principal_point, 1, "principal point must be finite"),
+    Case("fuse: wrong units", case_fuse_wrong_units, 1, "failed and was skipped"),
+    Case("fuse: camera.json cx NaN", case_fuse_nan_principal_point, 1, "principal point"),
     Case("torn last manifest line", case_torn_manifest, 2, "rerun the command"),
     Case("corrupt rgb PNG", case_corrupt_rgb, 1, "rgb"),
     Case("missing camera.json", case_missing_camera, 1, "camera.json is missing"),

@@ -1,11 +1,11 @@
 # The network of bench/learning.py and of `make demo`: a residual U-Net sized for a 2-core CPU
-# (ResNet-18 at half width), trained on the parts' holes. Keys are those of model.train.TrainConfig.
+# (ResNet-18 at 3/8 width), trained on the parts' holes. Keys are those of model.train.TrainConfig.
 #
-# - model: ResNet-18 encoder at width 0.5 (about a quarter of the full network's compute),
+# - model: ResNet-18 encoder at width 0.375 (about a seventh of the full network's compute),
 #   U-Net skips, bilinear decoder, residual over the joint-bilateral fill, depth centred per
 #   sample and in centimetres, validity mask in.
 # - loss: Huber with a 2 mm threshold; holes carry 80% of the prediction term whatever their
-#   pixel count, part pixels weigh 2x.
+#   pixel count, part pixels weigh 2.5x.
 # - data: online re-degradation (a fresh parametric draw per sample), 128x160 crops, one loader
 #   worker next to one torch thread.
 # - eval: the best checkpoint is the one with the lowest MAE on the parts' holes.
@@ -13,14 +13,16 @@
 # width takes ~3.5x as long a step (1.2 against 0.34 s, network alone) and got too few steps
 # in 10 minutes; at width 0.5, lr 2e-3 / holes 70% gave 8.74 mm on held-out-scene part holes
 # at 10 minutes (799 steps), lr 3e-3 / holes 80% 8.65 mm (934 steps): the difference is within
-# what the step count explains.
+# what the step count explains. Width 0.375 with part weight 2.5 (3 seeds, Intel Xeon 2 cores,
+# docs/experiments.md fourth round): ~1,360 steps in 10 minutes against ~1,000 at width 0.5, part
+# holes 0.69x joint bilateral against 0.71x.
 seed: 0
 log_every: 50
 checkpoint_every: 200
 threads: 1
 model:
   encoder: resnet18
-  width: 0.5
+  width: 0.375
   unet: true
   residual: true
   inputs: [rgb, depth, mask]
@@ -33,7 +35,7 @@ optim:
   lr: 0.003
   weight_decay: 0.0001
   warmup_steps: 20
-loss: {criterion: huber, huber_delta_m: 0.002, hole_share: 0.8, part_weight: 2.0}
+loss: {criterion: huber, huber_delta_m: 0.002, hole_share: 0.8, part_weight: 2.5}
 data:
   redegrade: true
   workers: 1

@@ -57,7 +57,10 @@ class ActiveStereoConfig:
     """Matcher; its disparity range, subpixel step and window size (scaled to ``ir_width``)
     are replaced by the camera model's."""
     threads: int = 0
-    """Mitsuba render threads (0: Dr.Jit's default, all cores)."""
+    """Mitsuba render threads (0: Dr.Jit's default, all cores). Only one thread renders
+    bit-for-bit the same IR pair again: with more, the threads splat the reconstruction
+    filter in varying order (radiance differs by ~1e-7), which now and then flips a grey
+    level and so a few depth pixels (``bench/mitsuba_determinism.py``)."""
 
 
 @dataclass(frozen=True)

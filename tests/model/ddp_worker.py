@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import torch
+import torch.distributed as dist
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
@@ -25,6 +26,8 @@ def main() -> int:
     def dump(state):
         if state.step == cfg.optim.steps:
             torch.save(state.net.state_dict(), out / f"params_rank{rank}.pt")
+            group = f"{dist.get_backend()} {dist.get_world_size()}" if dist.is_initialized() else ""
+            (out / f"distributed_rank{rank}.txt").write_text(group)
 
     train(cfg, data, out, device="cpu", hooks=[dump])
     return 0

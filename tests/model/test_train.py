@@ -9,11 +9,14 @@ import pytest
 import torch
 
 from model.evaluate import evaluate
+from model.network import ModelConfig
 from model.train import OptimConfig, TrainConfig, read_log, train
 
 
 def _cfg(steps: int) -> TrainConfig:
+    """The trainer at a quarter width (its checkpoints a sixteenth of the full network's)."""
     return TrainConfig(
+        model=ModelConfig(width=0.25),
         optim=OptimConfig(steps=steps, batch_size=4, lr=2e-3, warmup_steps=3),
         log_every=5,
         checkpoint_every=5,

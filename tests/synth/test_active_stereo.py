@@ -93,12 +93,18 @@ def test_mirror_finish_part_loses_depth_where_its_diffuse_twin_does_not():
 
 
 def test_same_generator_same_measurement_and_geometry_mismatch_is_refused():
+    """Bitwise with one render thread; with more, Dr.Jit's threads splat the reconstruction
+    filter in varying order (radiance differs by ~1e-7, bench/mitsuba_determinism.py), which
+    can flip an IR grey level under load: the depth then agrees almost everywhere."""
     spec = _scene(eye=(0.0, 0.0, 0.8))
-    cfg = dataclasses.replace(CFG, ir_width=320, spp=4)
+    cfg = dataclasses.replace(CFG, ir_width=320, spp=4, threads=1)
     with ActiveStereoSimulator(spec, cfg) as sim:
         a = sim.degrade(0, np.random.default_rng(3))
         b = sim.degrade(0, np.random.default_rng(3))
     assert np.array_equal(a.ir_left, b.ir_left) and np.array_equal(a.depth_raw, b.depth_raw)
+    with ActiveStereoSimulator(spec, dataclasses.replace(cfg, threads=2)) as sim:
+        c = sim.degrade(0, np.random.default_rng(3))
+    assert np.mean(c.depth_raw == a.depth_raw) > 0.99
     other = dataclasses.replace(spec, sensor=SensorSpec(baseline_m=0.08))
     with pytest.raises(ValueError, match="sensor geometry"):
         ActiveStereoSimulator(other, cfg)
