@@ -31,7 +31,6 @@ Mixed-domain training (:class:`MixedDataset`, :class:`MixedBatchSampler`, config
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import itertools
 import json
 import random
@@ -55,7 +54,8 @@ from realdata.frames import (
     report_broken_frame,
 )
 from realdata.nyuv2 import DOMAIN as NYU_DOMAIN
-from realdata.nyuv2 import NYUv2Config, NYUv2Sample, iter_nyuv2_samples, scene_split
+from realdata.nyuv2 import NYUv2Config, NYUv2Sample, iter_nyuv2_samples
+from realdata.splits import split_scenes
 
 FRAME_EXTRAS = ("instance",)
 """The optional passes a training sample uses (``parts`` from ``instance``)."""
@@ -365,65 +365,6 @@ def read_scene_objects(root: str | Path, scenes: Iterable[str]) -> dict[str, tup
                 raise FrameError(path, f"not a scene description with objects: {err!r}") from err
         out[scene] = tuple(sorted(set(names)))
     return out
-
-
-def _hash01(seed: int, name: str) -> float:
-    digest = hashlib.sha256(f"{seed}/{name}".encode()).digest()
-    return int.from_bytes(digest[:8], "big") / 2.0**64
-
-
-def held_out_objects(
-    scene_objects: Mapping[str, Collection[str]], seed: int, val_fraction: float
-) -> frozenset[str]:
-    """The objects held out of training: objects in the order of a hash of (``seed``, name),
-    added until the scenes holding any of them are at least ``val_fraction`` of all scenes.
-
-    Adding a scene or an object elsewhere does not reorder the others, so held-out sets of
-    growing datasets stay stable.
-    """
-    if not 0.0 <= val_fraction <= 1.0:
-        raise ValueError(f"val_fraction must be in [0, 1], got {val_fraction}")
-    objects = sorted({o for objs in scene_objects.values() for o in objs})
-    held: set[str] = set()
-    val = 0
-    for obj in sorted(objects, key=lambda o: (_hash01(seed, o), o)):
-        if val >= val_fraction * len(scene_objects) or val == len(scene_objects):
-            break
-        held.add(obj)
-        val = sum(1 for objs in scene_objects.values() if held.intersection(objs))
-    return frozenset(held)
-
-
-def split_scenes(
-    scenes: Mapping[str, Collection[str]] | Iterable[str],
-    by: str,
-    seed: int = 0,
-    val_fraction: float = 0.2,
-) -> dict[str, str]:
-    """Scene -> ``train`` or ``val``, the same for the same arguments.
-
-    Args:
-        scenes: scene names; for ``by="object"`` a mapping scene -> its object names (see
-            :func:`read_scene_objects`).
-        by: ``scene``: ``val`` when a hash of (seed, scene) in [0, 1) is below ``val_fraction``
-            (as :func:`realdata.nyuv2.scene_split`); ``object``: ``val`` for the scenes holding
-            any of :func:`held_out_objects`, so no held-out object is in a train scene (other
-            objects of such a scene may be).
-        seed: seed of the hash.
-        val_fraction: share (0-1) of scenes wanted in ``val``.
-    """
-    if not 0.0 <= val_fraction <= 1.0:
-        raise ValueError(f"val_fraction must be in [0, 1], got {val_fraction}")
-    if by == "scene":
-        return {s: scene_split(s, seed, val_fraction) for s in sorted(scenes)}
-    if by == "object":
-        if not isinstance(scenes, Mapping):
-            raise TypeError("split_scenes(by='object') needs a mapping scene -> object names")
-        if scenes and not any(scenes.values()):
-            raise ValueError("split by object: no scene lists any object")
-        held = held_out_objects(scenes, seed, val_fraction)
-        return {s: "val" if held.intersection(o) else "train" for s, o in sorted(scenes.items())}
-    raise ValueError(f"unknown split_by {by!r} for split_scenes; known: ('scene', 'object')")
 
 
 # ----------------------------------------------------------------------------- augmentation

@@ -56,6 +56,7 @@ from realdata.frames import (
     write_frame_files,
 )
 from realdata.frames import check_depth_units as check_working_range
+from realdata.splits import even_split
 
 LAYOUTS = ("capture", "realsense", "cleargrasp", "bag", "files")
 
@@ -416,10 +417,7 @@ def import_views(
         out, name=name, domain="real", generator={"importer": "realdata import"}, licence=licence
     )
     scenes = sorted({v.scene for v in views})
-    split_of = {
-        s: ("val" if int((i + 1) * val_fraction) > int(i * val_fraction) else "train")
-        for i, s in enumerate(scenes)
-    }
+    split_of = {s: even_split(i, val_fraction) for i, s in enumerate(scenes)}
     n = 0
     for v in views:
         if writer.has(f"{v.scene}/{v.view}"):

@@ -46,7 +46,6 @@ cannot keep a room's frames together.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import re
 import sys
 from collections.abc import Callable, Iterator
@@ -72,6 +71,7 @@ from realdata.frames import (
     write_scene_json,
 )
 from realdata.sparsify import SparsifyConfig, sparsify
+from realdata.splits import hashed_split
 
 # The toolbox's published colour intrinsics (1-based principal point), for reference.
 NYU_PUBLISHED_COLOR = {"fx": 518.857901, "fy": 519.469611, "cx": 325.582449, "cy": 253.736166}
@@ -436,17 +436,10 @@ def _items(src: Path, kind: str, cfg: NYUv2Config) -> Iterator[_Item]:
         )
 
 
-def scene_split(scene: str, seed: int, val_fraction: float) -> str:
-    """``val`` if a hash of (seed, scene), in [0, 1), is below ``val_fraction``; else ``train``."""
-    digest = hashlib.sha256(f"{seed}/{scene}".encode()).digest()
-    u = int.from_bytes(digest[:8], "big") / 2.0**64
-    return "val" if u < val_fraction else "train"
-
-
 def _split(item: _Item, cfg: NYUv2Config) -> str:
     if cfg.split == "source" and item.source_split is not None:
         return item.source_split
-    return scene_split(item.scene, cfg.seed, cfg.val_fraction)
+    return hashed_split(item.scene, cfg.seed, cfg.val_fraction)
 
 
 def _claim(item: _Item, split: str, splits: dict[str, str], refs: dict[str, str]) -> None:

@@ -38,6 +38,7 @@ from realdata.frames import (
     write_frame_files,
     write_scene_json,
 )
+from realdata.splits import even_split
 from synth.artifacts import GeometryPasses, SensorView
 from synth.artifacts.active_stereo import ActiveStereoConfig, ActiveStereoSimulator
 from synth.artifacts.parametric import ParametricConfig, degrade
@@ -74,11 +75,6 @@ class SynthConfig:
     def __post_init__(self) -> None:
         if not 0.0 <= self.val_fraction <= 1.0:
             raise ValueError(f"val_fraction must be in [0, 1], got {self.val_fraction}")
-
-
-def scene_split(index: int, val_fraction: float) -> str:
-    """``val`` for an evenly spread ``val_fraction`` of scene indices, else ``train``."""
-    return "val" if int((index + 1) * val_fraction) > int(index * val_fraction) else "train"
 
 
 def material_maps(spec: SceneSpec, passes: ViewPasses) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -131,7 +127,7 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
     """Sample, render, degrade and write scene ``index``; returns its frame records."""
     spec = sample_scene(cfg.scene, seed, index)
     write_scene_json(out, spec.scene_id, spec.to_dict())
-    split = scene_split(index, cfg.val_fraction)
+    split = even_split(index, cfg.val_fraction)
     with tempfile.TemporaryDirectory(prefix=f"{spec.scene_id}-") as tmp:
         passes = render_scene(spec, cfg.render, Path(tmp))
     simulator = None

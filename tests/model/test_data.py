@@ -20,14 +20,13 @@ from model.data import (
     arrays_to_sample,
     augment_sample,
     build_loader,
-    held_out_objects,
     read_scene_objects,
-    split_scenes,
 )
 from realdata.config import ConfigError, from_dict, to_dict
 from realdata.frames import write_scene_json
 from realdata.nyuv2 import NYUv2Config, iter_nyuv2_samples
-from tests.conftest import make_toy_dataset
+from realdata.splits import held_out_objects, split_scenes
+from realdata.toy import make_toy_dataset
 
 CROP = (40, 56)
 FULL_AUG = AugmentConfig(crop_hw=CROP, hflip=True, scale_range=(0.8, 1.25), color_jitter=0.3)

@@ -21,9 +21,9 @@ from realdata.nyuv2 import (
     iter_nyuv2_samples,
     read_mat_scenes,
     rescale_depth,
-    scene_split,
 )
 from realdata.sparsify import SparsifyConfig
+from realdata.splits import hashed_split
 
 MATLAB_HEADER = b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: test HDF5 schema 1.00 ."
 
@@ -161,7 +161,7 @@ def test_rescale_depth_gives_the_target_median():
 
 def test_import_writes_a_valid_dataset_split_by_scene(small_mat, tmp_path):
     cfg = NYUv2Config(split="fraction", val_fraction=0.5, seed=3)
-    splits = {scene_split(s, 3, 0.5) for s in SCENES}
+    splits = {hashed_split(s, 3, 0.5) for s in SCENES}
     assert splits == {"train", "val"}, "seed chosen so both splits occur"
     out = tmp_path / "ds"
     assert import_nyuv2(small_mat, out, cfg) == len(SCENES)

@@ -10,13 +10,14 @@ import pytest
 import synth.render as render_mod
 from realdata.config import load_config
 from realdata.frames import read_manifest
-from synth.render import SynthConfig, render_batch, scene_split
+from realdata.splits import even_split
+from synth.render import SynthConfig, render_batch
 
 
 def test_scene_split_spreads_the_val_fraction_evenly():
-    splits = [scene_split(k, 0.2) for k in range(20)]
+    splits = [even_split(k, 0.2) for k in range(20)]
     assert splits.count("val") == 4
-    assert all(scene_split(k, 0.0) == "train" for k in range(5))
+    assert all(even_split(k, 0.0) == "train" for k in range(5))
 
 
 @pytest.mark.blender

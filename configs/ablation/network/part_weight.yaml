@@ -7,7 +7,7 @@ checkpoint_every: 200
 threads: 1
 model:
   encoder: resnet18
-  width: 0.5
+  width: 0.375
   unet: true
   residual: true
   inputs: [rgb, depth, mask]

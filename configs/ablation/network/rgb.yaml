@@ -7,7 +7,7 @@ checkpoint_every: 200
 threads: 1
 model:
   encoder: resnet18
-  width: 0.5
+  width: 0.375
   unet: true
   residual: true
   inputs: [depth, mask]
@@ -15,7 +15,7 @@ model:
   upsampling: bilinear
   early_feedback: false
 optim: {steps: 1000, batch_size: 8, lr: 0.003, weight_decay: 0.0001, warmup_steps: 20}
-loss: {criterion: huber, huber_delta_m: 0.002, hole_share: 0.8, part_weight: 2.0}
+loss: {criterion: huber, huber_delta_m: 0.002, hole_share: 0.8, part_weight: 2.5}
 data:
   redegrade: true
   workers: 1
