@@ -34,21 +34,27 @@ def resolve_device(name: str) -> torch.device:
 
 
 def save_checkpoint(obj: dict, path: str | Path) -> None:
-    """Write ``obj`` to ``path`` atomically (a temporary file beside it, then a rename).
-
-    Temporary files of this name left by a killed writer (``.NAME.PID.tmp``) are removed
-    first, so a run killed mid-save does not leave a full checkpoint's worth of disk behind.
+    """Write ``obj`` to ``path`` atomically (a temporary file beside it, ``.NAME.PID.tmp``,
+    then a rename; removed if the save fails). A process killed mid-save leaves the temporary
+    file: :func:`remove_stale_temp_files` removes it, as ``model train`` does on (re)start.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    for stale in path.parent.glob(f".{path.name}.*.tmp"):
-        stale.unlink(missing_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         torch.save(obj, tmp)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def remove_stale_temp_files(folder: str | Path) -> list[Path]:
+    """Remove the temporary files (``.NAME.PID.tmp``) that killed saves left in ``folder``;
+    returns them. Call it only where no other process is saving into ``folder``."""
+    stale = sorted(Path(folder).glob(".*.tmp")) if Path(folder).is_dir() else []
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
 
 
 def load_checkpoint(path: str | Path, device: torch.device | str = "cpu") -> dict:

@@ -8,6 +8,7 @@ measured depth | prediction | ground truth | error).
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -90,6 +91,17 @@ def _scene_materials(data: Path, scene: str, cache: dict) -> dict[int, str]:
         p = data / "scenes" / scene / "scene.json"
         cache[scene] = material_names_from_scene(json.loads(p.read_text())) if p.is_file() else {}
     return cache[scene]
+
+
+def _finite(obj):
+    """``obj`` with every non-finite float (NaN, inf) as None, nested."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
 
 
 def _progress(done: int, total: int, seconds: float, end: bool = False) -> None:
@@ -187,7 +199,8 @@ def evaluate(
         }
         img = line_plot(series, f"MAE on {region} against true depth", "depth (m)", "MAE (mm)")
         save_rgb(out / "figures" / f"error_by_depth_{region}.png", img)
-    (out / "metrics.json").write_text(json.dumps(result, indent=1))
+    # Standard JSON: a region without pixels (no parts in a frame set, say) is null, not NaN.
+    (out / "metrics.json").write_text(json.dumps(_finite(result), indent=1, allow_nan=False))
     (out / "report.md").write_text(render_report(result))
     return result
 

@@ -33,7 +33,12 @@ from pathlib import Path
 
 import torch
 
-from model.checkpoint import load_checkpoint, resolve_device, save_checkpoint
+from model.checkpoint import (
+    load_checkpoint,
+    remove_stale_temp_files,
+    resolve_device,
+    save_checkpoint,
+)
 from model.data import (
     DataConfig,
     MixedBatchSampler,
@@ -400,6 +405,9 @@ def train(
                 "world_size": d.world_size,
             },
         )
+    if d.main:  # what a save killed mid-write left (a run folder has one writer: rank 0)
+        for p in remove_stale_temp_files(ckpt_path.parent):
+            print(f"removed {p}: left by a save that was stopped", file=sys.stderr)
     tr = Trainer(cfg, sources, out, d, dev)
     tr.pixel_scale = train_set.pixel_scale()  # read by inference on other cameras
     state = tr.state

@@ -246,6 +246,48 @@ def case_predict_skips_a_broken_frame(tmp):
     return _predict(_checkpoint(tmp / "ck" / "c.pt"), ds, tmp / "pred"), "depth_raw.png"
 
 
+def _evaluate(ckpt: Path, ds: Path, out: Path) -> list[str]:
+    run = ["evaluate", "--checkpoint", str(ckpt), "--data", str(ds), "--split", "val"]
+    return ["model", *run, "--out", str(out), "--device", "cpu", "--figures", "0"]
+
+
+def case_evaluate_wrong_units(tmp):  # every val frame refused: nothing to score
+    ds = _toy(tmp)
+    _rewrite_depth(ds, "depth_raw", lambda u: u // 10)
+    return _evaluate(_checkpoint(tmp / "ck" / "c.pt"), ds, tmp / "ev"), "depth_raw.png"
+
+
+def case_evaluate_skips_a_broken_frame(tmp):
+    ds = _toy(tmp)
+    val = [r for r in read_manifest(ds) if r.split == "val"]
+    (ds / val[0].paths["depth_gt"]).write_bytes(b"broken")
+    return _evaluate(_checkpoint(tmp / "ck" / "c.pt"), ds, tmp / "ev"), "depth_gt.png"
+
+
+def case_predict_wrong_units(tmp):
+    ds = _toy(tmp)
+    _rewrite_depth(ds, "depth_raw", lambda u: u // 10)
+    return _predict(_checkpoint(tmp / "ck" / "c.pt"), ds, tmp / "pred"), "depth_raw.png"
+
+
+class _Payload:
+    def __reduce__(self):
+        return (print, ("code ran from a checkpoint",))
+
+
+def case_malicious_pickle_checkpoint(tmp):  # already handled before (weights_only)
+    ds = _toy(tmp)
+    torch.save({"model": _Payload(), "model_config": {}}, tmp / "evil.pt")
+    return _predict(tmp / "evil.pt", ds, tmp / "pred"), "evil.pt"
+
+
+def case_wrong_size_png(tmp):  # already handled before
+    ds = _toy(tmp)
+    p = _frame_files(ds, "depth_gt")[0]
+    write_png(p, np.zeros((10, 12), np.uint16))
+    return ["realdata", "check", str(ds)], "depth_gt.png"
+
+
 def _render(tmp: Path, *overrides: str) -> list[str]:
     cfg = ["--config", "configs/synth/demo.yaml", "--out", str(tmp / "r"), "--scenes", "1"]
     return ["synth", "render", *cfg, "--set", *overrides]
@@ -284,6 +326,11 @@ CASES = [
     Case("import: negative depth_scale", case_import_negative_depth_scale, 2, "depth_scale must"),
     Case("import: NaN pose", case_import_nan_pose, 2, "T_world_cam must be finite"),
     Case("checkpoint of wrong content", case_checkpoint_of_wrong_content, 2, "not a checkpoint"),
+    Case("evaluate: wrong units", case_evaluate_wrong_units, 2, "no frames in split"),
+    Case("evaluate with a broken frame", case_evaluate_skips_a_broken_frame, 1, "skipping"),
+    Case("predict: wrong units", case_predict_wrong_units, 1, "10x too small"),
+    Case("malicious pickle checkpoint", case_malicious_pickle_checkpoint, 2, "not a readable"),
+    Case("wrong-size depth PNG", case_wrong_size_png, 1, "!= camera"),
     Case("predict into its input folder", case_predict_into_its_input, 2, "holds input files"),
     Case("predict with a broken frame", case_predict_skips_a_broken_frame, 1, "skipping broken"),
     Case("cad_folder missing", case_cad_folder_missing, 2, "CAD folder not found"),
@@ -356,3 +403,20 @@ def test_complete_api_never_invents_depth(method, tmp_path):
         assert not c.complete(rgb, empty, None).any()
     with pytest.raises(ValueError, match="uint16"):
         c.complete(rgb, (depth * 1000).astype(np.uint16), None)
+
+
+def test_a_run_killed_while_saving_resumes_and_leaves_no_temp_file(tmp_path, monkeypatch):
+    """The temporary file of a save that a kill interrupted goes at the next save; the rerun
+    resumes from last.pt and ends where an uninterrupted run would."""
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    ds = _toy(tmp_path)
+    argv = _train(ds, tmp_path, "--set", *TINY_TRAIN)[1:]
+    assert model_main(argv) == 0
+    ckpts = tmp_path / "run" / "checkpoints"
+    stale = ckpts / ".last.pt.424242.tmp"
+    stale.write_bytes(b"half a checkpoint")
+    more = [a if a != "optim.steps=2" else "optim.steps=3" for a in argv]
+    assert model_main(more) == 2  # another config into the same run folder is refused...
+    assert stale.exists()  # ...before anything is written
+    assert model_main(argv) == 0  # the same config: resumes, finds nothing left to do
+    assert not [p.name for p in ckpts.iterdir() if p.name.endswith(".tmp")]

@@ -8,7 +8,13 @@ import sys
 import pytest
 import torch
 
-from model.checkpoint import load_checkpoint, load_network, model_config, save_checkpoint
+from model.checkpoint import (
+    load_checkpoint,
+    load_network,
+    model_config,
+    remove_stale_temp_files,
+    save_checkpoint,
+)
 from model.network import DepthCompletionNet, ModelConfig
 from realdata.config import to_dict
 
@@ -34,15 +40,14 @@ def test_round_trip_gives_the_same_network_and_config(tmp_path):
     assert load_checkpoint(path)["step"] == 3
 
 
-def test_save_removes_temp_files_of_a_killed_writer(tmp_path):
+def test_temp_files_of_a_killed_save_are_found_and_removed(tmp_path):
     _, net = _tiny()
     stale = tmp_path / ".last.pt.999999.tmp"
     stale.write_bytes(b"x" * 1000)
-    other = tmp_path / ".best.pt.999999.tmp"  # another checkpoint's: not this save's business
-    other.write_bytes(b"y")
-    save_checkpoint({"model": net.state_dict()}, tmp_path / "last.pt")
-    assert not stale.exists() and other.exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".best.pt.999999.tmp", "last.pt"]
+    save_checkpoint({"model": net.state_dict()}, tmp_path / "best.pt")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".last.pt.999999.tmp", "best.pt"]
+    assert remove_stale_temp_files(tmp_path) == [stale]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["best.pt"]
 
 
 @pytest.mark.parametrize(
