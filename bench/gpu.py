@@ -48,8 +48,10 @@ sys.path.insert(0, str(ROOT))
 from bench.machine import cpu_model  # noqa: E402
 
 SECTIONS = ("train", "inference", "mitsuba", "cycles", "fusion", "ddp")
-LIMIT_S = {"train": 120, "inference": 90, "mitsuba": 150, "cycles": 150, "fusion": 60, "ddp": 90}
-"""Each section's time limit on the GPU machine (dry runs on a 2-core CPU get 5x)."""
+LIMIT_S = {"train": 90, "inference": 60, "mitsuba": 90, "cycles": 120, "fusion": 45, "ddp": 60}
+"""Each section's time limit on the GPU machine, 465 s together, inside ``bench/gpu.sh``'s 8
+minutes (dry runs on a 2-core CPU get 5x). Cycles gets the most: OptiX compiles its kernels
+on first use."""
 
 
 class Skipped(Exception):
