@@ -8,7 +8,6 @@ measured depth | prediction | ground truth | error).
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -27,7 +26,7 @@ from model.metrics import (
 )
 from model.plots import line_plot, save_rgb
 from realdata.colormap import colorize
-from realdata.frames import FrameError, load_frame, read_manifest, report_broken_frame
+from realdata.frames import FrameError, json_safe, load_frame, read_manifest, report_broken_frame
 
 # The classical completers scored beside the network, in report order.
 BASELINES = ("input", "nearest", "telea", "ip_basic", "joint_bilateral", "colorization")
@@ -91,17 +90,6 @@ def _scene_materials(data: Path, scene: str, cache: dict) -> dict[int, str]:
         p = data / "scenes" / scene / "scene.json"
         cache[scene] = material_names_from_scene(json.loads(p.read_text())) if p.is_file() else {}
     return cache[scene]
-
-
-def _finite(obj):
-    """``obj`` with every non-finite float (NaN, inf) as None, nested."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def _progress(done: int, total: int, seconds: float, end: bool = False) -> None:
@@ -200,7 +188,7 @@ def evaluate(
         img = line_plot(series, f"MAE on {region} against true depth", "depth (m)", "MAE (mm)")
         save_rgb(out / "figures" / f"error_by_depth_{region}.png", img)
     # Standard JSON: a region without pixels (no parts in a frame set, say) is null, not NaN.
-    (out / "metrics.json").write_text(json.dumps(_finite(result), indent=1, allow_nan=False))
+    (out / "metrics.json").write_text(json.dumps(json_safe(result), indent=1, allow_nan=False))
     (out / "report.md").write_text(render_report(result))
     return result
 

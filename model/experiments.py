@@ -36,6 +36,7 @@ from model.data import SourceConfig
 from model.train import TrainConfig, read_log, train
 from realdata import __version__
 from realdata.config import load_config, to_dict
+from realdata.frames import json_safe
 
 BASELINES = {"incremental": "unet", "decremental": "full", "network": "full"}
 """The baseline experiment of each ablation set, by the set's folder name."""
@@ -327,7 +328,7 @@ def _as_list(data) -> list:
 def _write_json(path: Path, obj: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=float) + "\n")
+    tmp.write_text(json.dumps(json_safe(obj), indent=1, default=float, allow_nan=False) + "\n")
     tmp.replace(path)
 
 

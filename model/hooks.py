@@ -11,7 +11,6 @@ step, so ``last.pt`` holds the best score that step found.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from collections.abc import Callable
@@ -23,6 +22,7 @@ import torch
 
 from model.data import MixedDataset
 from model.distributed import broadcast_flag
+from realdata.frames import json_line
 
 if TYPE_CHECKING:
     from model.train import TrainConfig, Trainer, TrainState
@@ -66,7 +66,7 @@ class StepLog(Hook):
         s = trainer.state
         record = {"step": s.step, "loss": s.loss, "lr": s.lr}
         record.update({f"loss_{k}": v for k, v in s.terms.items()})
-        self.log.write(json.dumps(record) + "\n")
+        self.log.write(json_line(record))
         if trainer.tb is not None:
             trainer.tb.scalars(s.step, {"train/loss": s.loss, "train/lr": s.lr})
             trainer.tb.scalars(s.step, {f"train/{k}": v for k, v in s.terms.items()})
@@ -105,7 +105,7 @@ class Validation(Hook):
         score = result["score"]
         s.history.append({"step": s.step, **result})
         with open(out / "eval.jsonl", "a") as f:
-            f.write(json.dumps({"step": s.step, **result}) + "\n")
+            f.write(json_line({"step": s.step, **result}))
         if tb is not None:
             tb.scalars(s.step, {"val/score": score})
             for dom, m in result["domains"].items():

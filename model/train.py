@@ -501,6 +501,17 @@ def _truncate_jsonl(path: Path, step: int) -> None:
 
 
 def read_log(run: str | Path, name: str = "log.jsonl") -> list[dict]:
-    """The per-step log of a run: ``[{step, loss, lr, loss_<term>...}, ...]`` (or eval.jsonl)."""
+    """The per-step log of a run: ``[{step, loss, lr, loss_<term>...}, ...]`` (or eval.jsonl);
+    a figure stored as null (no pixels of its region, say) reads back as NaN."""
     path = Path(run) / name
-    return [json.loads(ln) for ln in path.read_text().splitlines() if ln]
+    return [_nan_for_null(json.loads(ln)) for ln in path.read_text().splitlines() if ln]
+
+
+def _nan_for_null(obj):
+    if obj is None:
+        return math.nan
+    if isinstance(obj, dict):
+        return {k: _nan_for_null(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_nan_for_null(v) for v in obj]
+    return obj

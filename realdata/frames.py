@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import math
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator
@@ -180,8 +181,27 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def json_safe(obj: object) -> object:
+    """``obj`` with every non-finite float (NaN, inf) as None, nested in dicts and lists:
+    standard JSON has neither, and other readers than Python's refuse them."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    return obj
+
+
+def json_line(obj: object) -> str:
+    """One line of a ``.jsonl`` log, standard JSON (see :func:`json_safe`), with its newline."""
+    return json.dumps(json_safe(obj), allow_nan=False) + "\n"
+
+
 def atomic_write_json(path: str | Path, obj: object) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=1) + "\n").encode())
+    atomic_write_bytes(
+        path, (json.dumps(json_safe(obj), indent=1, allow_nan=False) + "\n").encode()
+    )
 
 
 def write_png(path: str | Path, image: np.ndarray) -> None:

@@ -354,9 +354,11 @@ def test_bad_input(case: Case, tmp_path, capsys, monkeypatch):
     changed = [k for k, v in before.items() if after.get(k) != v]
     assert not changed, f"files made before were changed or removed: {changed}"
     assert "Traceback" not in err
-    for p in tmp_path.rglob("*.json"):  # no Infinity/NaN: every JSON it wrote stays JSON
+    for p in [*tmp_path.rglob("*.json"), *tmp_path.rglob("*.jsonl")]:  # no NaN, Infinity
         if str(p.relative_to(tmp_path)) not in before:
-            json.loads(p.read_text(), parse_constant=lambda c, p=p: pytest.fail(f"{p}: {c}"))
+            docs = p.read_text().splitlines() if p.suffix == ".jsonl" else [p.read_text()]
+            for doc in docs:
+                json.loads(doc, parse_constant=lambda c, p=p: pytest.fail(f"{p}: {c}"))
 
 
 def test_a_failed_import_leaves_no_dataset_behind(tmp_path):
