@@ -74,12 +74,14 @@ def _gpu(dry: bool) -> str:
     return "cuda"
 
 
-def _side(fn, *args) -> dict:
-    """``fn(*args)`` as a row part: its result, or ``skipped`` in a dry run."""
+def _gpu_side(dry: bool, fn, *args) -> dict:
+    """A section's GPU side as a row part: ``fn(*args)`` once :func:`_gpu` found the GPU, or
+    ``skipped`` in a dry run (no GPU: RuntimeError, the section fails)."""
     try:
-        return {"status": "ok", **fn(*args)}
+        _gpu(dry)
     except Skipped as why:
         return {"status": "skipped", "why": str(why)}
+    return {"status": "ok", **fn(*args)}
 
 
 def _against(base: dict, gpu: dict, names: tuple[str, str], ratios: dict[str, str]) -> dict:
@@ -122,29 +124,29 @@ def section_train(dry: bool, tmp: Path) -> dict:
         return {f: {"samples_per_s": r["samples_per_s"]} for f, r in res.items()}
 
     def gpu() -> dict:
-        r = run(_gpu(dry), ["fp32", "fp16"], 25)
+        r = run("cuda", ["fp32", "fp16"], 25)
         return {
             **r,
             "ratio_fp16_over_fp32": r["fp16"]["samples_per_s"] / r["fp32"]["samples_per_s"],
         }
 
     cpu = run("cpu", ["fp32"], 2) if dry else {"status": "not measured (GPU run)"}
-    return {"size": [240, 320], "batch": batch, "model": "ours.yaml", "cpu": cpu, "gpu": _side(gpu)}
+    return {
+        "size": [240, 320],
+        "batch": batch,
+        "model": "ours.yaml",
+        "cpu": cpu,
+        "gpu": _gpu_side(dry, gpu),
+    }
 
 
 def _frames_per_s(completer, rgb, raw, repeats: int, sync) -> dict:
     """Frames/s of the network forward as ``NetworkCompleter`` runs it, and end to end."""
     import torch
 
-    from model.data import arrays_to_sample
     from model.inference import run_network
 
-    dtype = torch.float16 if completer.half else torch.float32
-    s = arrays_to_sample(rgb, raw, fill=completer.fill)
-    b = {
-        k: v[None].to(completer.device, dtype).contiguous(memory_format=torch.channels_last)
-        for k, v in s.items()
-    }
+    b = completer.batch(rgb, raw)
     with torch.inference_mode():
         for _ in range(3):
             run_network(completer.net, b["rgb"], b["fill"], b["mask"], False)
@@ -189,8 +191,8 @@ def section_inference(dry: bool, tmp: Path) -> dict:
             return _frames_per_s(c, rgb, raw, repeats, sync)
 
         cpu = on("cpu", False, 2 if dry else 5)
-        fp32 = _side(lambda on=on: on(_gpu(dry), False, 100))
-        fp16 = _side(lambda on=on: on(_gpu(dry), True, 100))
+        fp32 = _gpu_side(dry, on, "cuda", False, 100)
+        fp16 = _gpu_side(dry, on, "cuda", True, 100)
         row = {"cpu_fp32": cpu, "gpu_fp32": fp32, "gpu_fp16": fp16}
         if fp16["status"] == "ok":
             row["fp16_over_fp32"] = fp16["forward_fps"] / fp32["forward_fps"]
@@ -230,7 +232,7 @@ def section_mitsuba(dry: bool, tmp: Path) -> dict:
         }
 
     llvm = pairs("llvm_ad_rgb")
-    cuda = _side(lambda: (_gpu(dry), pairs("cuda_ad_rgb"))[1])
+    cuda = _gpu_side(dry, pairs, "cuda_ad_rgb")
     return _against(llvm, cuda, ("llvm_ad_rgb", "cuda_ad_rgb"), {"speedup": "pair_s"})
 
 
@@ -248,7 +250,7 @@ def section_cycles(dry: bool, tmp: Path) -> dict:
             "views": len(times),
         }
 
-    gpu = _side(lambda: (_gpu(dry), per_view("GPU"))[1])
+    gpu = _gpu_side(dry, per_view, "GPU")
     row = _against(per_view("CPU"), gpu, ("cpu", "gpu"), {"speedup": "view_s"})
     return {"samples": cfg.render.samples, **row}
 
@@ -278,7 +280,7 @@ def section_fusion(dry: bool, tmp: Path) -> dict:
             "depth_m_median": float(np.median(views[0]["truth"][views[0]["truth"] > 0])),
         }
 
-    gpu = _side(lambda: (_gpu(dry), speed("CUDA:0"))[1])
+    gpu = _gpu_side(dry, speed, "CUDA:0")
     ratios = {"integrate_speedup": "integrate_s_per_view", "render_speedup": "render_s_per_view"}
     return _against(speed("CPU:0"), gpu, ("cpu", "gpu"), ratios)
 

@@ -582,12 +582,11 @@ class MixedDataset(torch.utils.data.Dataset):
             if self.cache:
                 try:
                     frame = load_frame(root, rec, self._extras(rec, src))
+                    if not (frame.depth_gt > 0).any():
+                        raise FrameError(
+                            root / rec.paths["depth_gt"], "no valid ground truth pixel"
+                        )
                 except FrameError as err:
-                    report_broken_frame(rec, err)
-                    self.skipped.append((rec.id, str(err)))
-                    continue
-                if not (frame.depth_gt > 0).any():
-                    err = FrameError(root / rec.paths["depth_gt"], "no valid ground truth pixel")
                     report_broken_frame(rec, err)
                     self.skipped.append((rec.id, str(err)))
                     continue

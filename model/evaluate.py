@@ -26,7 +26,13 @@ from model.metrics import (
 )
 from model.plots import line_plot, save_rgb
 from realdata.colormap import colorize
-from realdata.frames import FrameError, json_safe, load_frame, read_manifest, report_broken_frame
+from realdata.frames import (
+    FrameError,
+    atomic_write_json,
+    load_frame,
+    read_manifest,
+    report_broken_frame,
+)
 
 # The classical completers scored beside the network, in report order.
 BASELINES = ("input", "nearest", "telea", "ip_basic", "joint_bilateral", "colorization")
@@ -187,8 +193,7 @@ def evaluate(
         }
         img = line_plot(series, f"MAE on {region} against true depth", "depth (m)", "MAE (mm)")
         save_rgb(out / "figures" / f"error_by_depth_{region}.png", img)
-    # Standard JSON: a region without pixels (no parts in a frame set, say) is null, not NaN.
-    (out / "metrics.json").write_text(json.dumps(json_safe(result), indent=1, allow_nan=False))
+    atomic_write_json(out / "metrics.json", result)  # a region without pixels is null
     (out / "report.md").write_text(render_report(result))
     return result
 

@@ -156,13 +156,18 @@ class NetworkCompleter:
             out = np.where(depth_raw > 0, depth_raw, out)
         return out
 
-    def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
+    def batch(self, rgb: np.ndarray, depth_raw: np.ndarray) -> dict[str, torch.Tensor]:
+        """The network's inputs for one frame at the size given: (1, C, H, W) tensors on the
+        device, in its precision and the channels-last layout."""
         s = arrays_to_sample(rgb, depth_raw, fill=self.fill)
         dtype = torch.float16 if self.half else torch.float32
-        b = {
+        return {
             k: v[None].to(self.device, dtype).contiguous(memory_format=torch.channels_last)
             for k, v in s.items()
         }
+
+    def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
+        b = self.batch(rgb, depth_raw)
         out = run_network(self.net, b["rgb"], b["fill"], b["mask"], self.flip)
         return out[0, 0].float().cpu().numpy()
 

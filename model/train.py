@@ -405,7 +405,7 @@ def train(
                 "world_size": d.world_size,
             },
         )
-    if d.main:  # what a save killed mid-write left (a run folder has one writer: rank 0)
+        # what a save killed mid-write left (a run folder has one writer: rank 0)
         for p in remove_stale_temp_files(ckpt_path.parent):
             print(f"removed {p}: left by a save that was stopped", file=sys.stderr)
     tr = Trainer(cfg, sources, out, d, dev)
