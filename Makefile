@@ -8,6 +8,11 @@ STAMP := $(VENV)/.installed
 # image's LLVM 15 aborts the interpreter), Open3D needs libusb to import.
 DEBS := libllvm19 libusb-1.0-0
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# PyTorch build: by default the CPU wheel that lies on the development machine's disk (about
+# 1 GB installed, where the CUDA build takes 5.5 GB with its CUDA libraries; CI machines
+# have run out of disk on it). On a GPU machine: `make setup TORCH=torch==2.14.1` (CUDA 13).
+# torchvision is not needed (model/backbones.py).
+TORCH ?= torch==2.13.0
 
 .PHONY: setup demo test lint clean-demo
 
@@ -21,8 +26,7 @@ $(STAMP): pyproject.toml Makefile
 	fi
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	# The CUDA-capable build that lies on this machine's disk; it runs on the CPU too.
-	$(BIN)/pip install -q torch==2.14.1 torchvision==0.29.1
+	$(BIN)/pip install -q $(TORCH)
 	$(BIN)/pip install -q -e '.[dev,fast-raycast,export]'
 	$(BIN)/pip install -q -e '.[bag]' || echo "pyrealsense2 did not install: realdata import --layout bag is disabled"
 	touch $(STAMP)

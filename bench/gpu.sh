@@ -6,12 +6,13 @@
 #     bench/gpu.sh                 # writes bench/results/gpu.json and gpu.md; exit 1 if a path failed
 #     bench/gpu.sh --dry-run       # no GPU: the CPU baselines, GPU sides marked skipped
 #
-# It sets the project up first (make setup) when .venv is missing. Extra arguments go to
+# It sets the project up first (make setup with the CUDA build of torch) when .venv is missing;
+# a .venv made by a plain `make setup` holds the CPU build: remove it first. Extra arguments go to
 # bench/gpu.py (--sections, --out).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-[ -x "$PY" ] || make setup
+[ -x "$PY" ] || make setup TORCH=torch==2.14.1  # the CUDA build
 dry=0
 for a in "$@"; do [ "$a" = "--dry-run" ] && dry=1; done
 if [ "$dry" = 0 ]; then

@@ -432,12 +432,15 @@ def sim2real_sources(
     nyuv2: str | Path | None = None,
     synthetic: str | Path | None = None,
     synthetic_share: float = 1 / 3,
+    redegrade_synthetic: bool = False,
 ) -> tuple[SourceConfig, ...]:
     """Sources of one sim-to-real run: ``real`` (weight 1), ``nyuv2`` (weight 1: the paper's
     1:1 mix) and ``synthetic`` with ``synthetic_share`` of the batches (1/3: equal thirds).
 
     Only ``real`` has a val weight (1): every run is scored on the real val split. A NYUv2
-    path without ``frames.jsonl`` is read as a NYUv2 source (``kind: nyuv2``).
+    path without ``frames.jsonl`` is read as a NYUv2 source (``kind: nyuv2``). With
+    ``redegrade_synthetic`` the synthetic frames get a fresh parametric draw per sample
+    (:attr:`SourceConfig.redegrade`); the real and NYUv2 frames always stay as they are.
     """
     if not 0 < synthetic_share < 1:
         raise ValueError(f"synthetic_share must be in (0, 1), got {synthetic_share}")
@@ -453,6 +456,7 @@ def sim2real_sources(
                 domain="synthetic",
                 weight=synthetic_share / (1 - synthetic_share) * others,
                 val_weight=0.0,
+                redegrade=redegrade_synthetic,
             )
         )
     return tuple(srcs)
@@ -474,7 +478,8 @@ def sim2real(
     ``out/real+nyuv2+synthetic``: plus the synthetic set with ``synthetic_share`` of the
     batches (default: equal thirds). Every run is validated on the real val split only (val
     weight 0 for the others). ``cfg`` must not set ``data.sources`` (they are built here);
-    its augmentation, workers and cache apply. Finished runs are skipped on a rerun.
+    its augmentation, workers and cache apply, and ``data.redegrade`` re-degrades the
+    synthetic frames online. Finished runs are skipped on a rerun.
 
     Writes ``out/sim2real.json`` and ``out/sim2real.md`` (run | sources | steps | val MAE
     all | val MAE holes | delta vs real-only). Returns the JSON's content (metres).
@@ -490,7 +495,9 @@ def sim2real(
     plans = {
         "real": sim2real_sources(real),
         "real+nyuv2": sim2real_sources(real, nyuv2),
-        "real+nyuv2+synthetic": sim2real_sources(real, nyuv2, synthetic, synthetic_share),
+        "real+nyuv2+synthetic": sim2real_sources(
+            real, nyuv2, synthetic, synthetic_share, redegrade_synthetic=cfg.data.redegrade
+        ),
     }
     rows = []
     for name in SIM2REAL_RUNS:
@@ -510,7 +517,13 @@ def sim2real(
                 "trained": trained,
                 "steps": steps,
                 "sources": [
-                    {"domain": x.domain, "path": x.path, "kind": x.kind, "weight": x.weight}
+                    {
+                        "domain": x.domain,
+                        "path": x.path,
+                        "kind": x.kind,
+                        "weight": x.weight,
+                        "redegrade": x.redegrade,
+                    }  # fmt: skip
                     for x in srcs
                 ],
                 "val_mae": dom.get("MAE", float("nan")),

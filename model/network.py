@@ -1,6 +1,6 @@
 """The network family of "Depth Completion with RGB Prior": every modelling choice a switch.
 
-An encoder from a registry (torchvision ResNet-18/34/50, VGG-16 with batch norm) takes the
+An encoder from a registry (ResNet-18/34/50, VGG-16 with batch norm; torchvision layouts) takes the
 chosen inputs (RGB, the input depth, its validity mask); a decoder built from the encoder's
 per-stage channels and strides goes back to full resolution, upsampling by max-unpooling
 with the encoder's pooling indices, deconvolution, Ma & Karaman's up-projection or bilinear
@@ -22,13 +22,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import torch
 import torch.nn.functional as F
-import torchvision
 from torch import nn
 
+from model.backbones import VGG, ResNet, load_torchvision_state, scaled_channels
 from model.completers import FILLS
 
 # Sharpness of the softplus that keeps depth positive, 1/m: exact identity above 20/b = 2 cm.
@@ -127,52 +126,6 @@ class ModelConfig:
         return tuple(scaled_channels(c, self.width) for c in self.decoder_channels)
 
 
-def scaled_channels(channels: int, width: float) -> int:
-    """``channels * width`` rounded to a multiple of 8, at least 8 (``channels`` at width 1)."""
-    if width == 1:
-        return channels
-    return max(8, int(round(channels * width / 8)) * 8)
-
-
-class ScaledResNet(torchvision.models.resnet.ResNet):
-    """torchvision's ResNet layout (same blocks, strides and initialisation) with every stage's
-    channels multiplied by ``width``: stem 64w, stages 64w, 128w, 256w, 512w (x4 for
-    bottlenecks). No classifier."""
-
-    def __init__(self, block: type, layers: list[int], width: float):
-        nn.Module.__init__(self)
-        planes = [scaled_channels(64 * 2**i, width) for i in range(4)]
-        self._norm_layer = nn.BatchNorm2d
-        self.inplanes, self.dilation, self.groups, self.base_width = planes[0], 1, 1, 64
-        self.conv1 = nn.Conv2d(3, planes[0], kernel_size=7, stride=2, padding=3, bias=False)
-        self.bn1 = nn.BatchNorm2d(planes[0])
-        self.relu = nn.ReLU(inplace=True)
-        self.maxpool = nn.MaxPool2d(kernel_size=3, stride=2, padding=1)
-        self.layer1 = self._make_layer(block, planes[0], layers[0])
-        self.layer2 = self._make_layer(block, planes[1], layers[1], stride=2)
-        self.layer3 = self._make_layer(block, planes[2], layers[2], stride=2)
-        self.layer4 = self._make_layer(block, planes[3], layers[3], stride=2)
-        for m in self.modules():
-            if isinstance(m, nn.Conv2d):
-                nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
-            elif isinstance(m, nn.BatchNorm2d):
-                nn.init.constant_(m.weight, 1)
-                nn.init.constant_(m.bias, 0)
-
-
-def _resnet_builder(name: str, width: float) -> Callable[..., nn.Module]:
-    """The torchvision builder of ResNet ``name`` at width 1, else a :class:`ScaledResNet`."""
-    if width == 1:
-        return getattr(torchvision.models, name)
-    r = torchvision.models.resnet
-    block, layers = {
-        "resnet18": (r.BasicBlock, [2, 2, 2, 2]),
-        "resnet34": (r.BasicBlock, [3, 4, 6, 3]),
-        "resnet50": (r.Bottleneck, [3, 4, 6, 3]),
-    }[name]
-    return lambda weights=None: ScaledResNet(block, layers, width)
-
-
 @dataclass(frozen=True)
 class EncoderInfo:
     """Per-stage metadata of an encoder.
@@ -230,31 +183,12 @@ def _adapt_first_conv(conv: nn.Conv2d, inputs: tuple[str, ...], pretrained: bool
     return new
 
 
-def _load_backbone_weights(net: nn.Module, path: str) -> None:
-    """Load a torchvision state dict from a local file into ``net`` (classifier included)."""
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"{p}: encoder weights file not found")
-    try:
-        state = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as err:
-        raise ValueError(f"{p}: not a readable state dict: {err}") from err
-    if isinstance(state, dict) and "state_dict" in state:
-        state = state["state_dict"]
-    try:
-        net.load_state_dict(state)
-    except (RuntimeError, TypeError) as err:
-        raise ValueError(
-            f"{p}: does not match the torchvision {type(net).__name__}: {err}"
-        ) from err
-
-
 def _argmax_indices(x: torch.Tensor) -> torch.Tensor:
     return F.max_pool2d(x, 2, 2, return_indices=True)[1]
 
 
 class ResNetEncoder(nn.Module):
-    """A torchvision ResNet as a feature extractor.
+    """A ResNet (torchvision's layout, :mod:`model.backbones`) as a feature extractor.
 
     Skips: the input itself (stride 1), conv1 (2), layer1 (4), layer2 (8), layer3 (16); bottom:
     layer4 (32). The stem's max-pool (stride 2 -> 4) gives real pooling indices; the other
@@ -262,11 +196,10 @@ class ResNetEncoder(nn.Module):
     of the finer encoder feature (where a max-pool there would have taken its values).
     """
 
-    def __init__(self, builder: Callable[..., nn.Module], inputs: tuple[str, ...], weights: str):
+    def __init__(self, net: ResNet, inputs: tuple[str, ...], weights: str):
         super().__init__()
-        net = builder(weights=None)
         if weights:
-            _load_backbone_weights(net, weights)
+            load_torchvision_state(net, weights)
         conv1 = _adapt_first_conv(net.conv1, inputs, pretrained=bool(weights))
         self.stem = nn.Sequential(conv1, net.bn1, net.relu)
         self.pool = nn.MaxPool2d(3, 2, 1, return_indices=True)
@@ -297,17 +230,17 @@ class ResNetEncoder(nn.Module):
 
 
 class VGGEncoder(nn.Module):
-    """torchvision VGG-16 with batch norm: five conv blocks, each ended by a 2x2 max-pool.
+    """VGG-16 with batch norm (torchvision's layout, :mod:`model.backbones`): five conv
+    blocks, each ended by a 2x2 max-pool.
 
     Skips: the output of blocks 1-5 (strides 1-16, before their pool); bottom: the last pool's
     output (stride 32). Every downsampling is a max-pool, so all unpooling indices are real.
     """
 
-    def __init__(self, builder: Callable[..., nn.Module], inputs: tuple[str, ...], weights: str):
+    def __init__(self, net: VGG, inputs: tuple[str, ...], weights: str):
         super().__init__()
-        net = builder(weights=None)
         if weights:
-            _load_backbone_weights(net, weights)
+            load_torchvision_state(net, weights)
         layers = list(net.features)
         layers[0] = _adapt_first_conv(layers[0], inputs, pretrained=bool(weights))
         blocks, current = [], []
@@ -333,10 +266,10 @@ class VGGEncoder(nn.Module):
 
 
 ENCODERS: dict[str, Callable[[tuple[str, ...], str, float], nn.Module]] = {
-    "resnet18": lambda i, w, k: ResNetEncoder(_resnet_builder("resnet18", k), i, w),
-    "resnet34": lambda i, w, k: ResNetEncoder(_resnet_builder("resnet34", k), i, w),
-    "resnet50": lambda i, w, k: ResNetEncoder(_resnet_builder("resnet50", k), i, w),
-    "vgg16": lambda i, w, k: VGGEncoder(torchvision.models.vgg16_bn, i, w),
+    "resnet18": lambda i, w, k: ResNetEncoder(ResNet("resnet18", k), i, w),
+    "resnet34": lambda i, w, k: ResNetEncoder(ResNet("resnet34", k), i, w),
+    "resnet50": lambda i, w, k: ResNetEncoder(ResNet("resnet50", k), i, w),
+    "vgg16": lambda i, w, k: VGGEncoder(VGG(), i, w),
 }
 
 

@@ -10,7 +10,14 @@ import cv2
 import pytest
 
 from model.cli import main
-from model.experiments import SearchSpace, ablate, sim2real, suggest_config, tune_hparams
+from model.experiments import (
+    SearchSpace,
+    ablate,
+    sim2real,
+    sim2real_sources,
+    suggest_config,
+    tune_hparams,
+)
 from model.train import TrainConfig, read_log, train
 from realdata.config import load_config, to_dict
 from realdata.toy import make_toy_dataset
@@ -112,6 +119,17 @@ def test_sim2real_writes_three_runs_scored_on_real_val(datasets, tmp_path, capsy
     assert rc == 0 and "Δ vs real-only" in capsys.readouterr().out
     saved = json.loads((tmp_path / "s2r" / "sim2real.json").read_text())
     assert not any(r["trained"] for r in saved["rows"])
+
+
+def test_sim2real_redegrades_only_the_synthetic_frames(datasets):
+    d = datasets
+    srcs = sim2real_sources(d["real"], d["nyu"], d["syn"], redegrade_synthetic=True)
+    assert [(s.domain, s.redegrade) for s in srcs] == [
+        ("real", False),
+        ("nyuv2", False),
+        ("synthetic", True),
+    ]
+    assert not any(s.redegrade for s in sim2real_sources(d["real"], d["nyu"], d["syn"]))
 
 
 def test_search_space_fits_any_preset():

@@ -8,8 +8,8 @@ import dataclasses
 import pytest
 import torch
 import torch.nn.functional as F
-import torchvision
 
+from model.backbones import ResNet
 from model.network import (
     ENCODERS,
     MA_KARAMAN,
@@ -144,9 +144,16 @@ def test_resnet_unpooling_uses_the_stem_max_pool_indices():
 
 def test_inputs_set_the_first_layer_and_weights_load_from_a_local_file(tmp_path):
     torch.manual_seed(1)
-    backbone = torchvision.models.resnet18(weights=None)
+    backbone = ResNet("resnet18")
+    # A torchvision file: its parameter names, and the classifier the encoder does not have.
+    state = backbone.state_dict() | {
+        "fc.weight": torch.zeros(1000, 512),
+        "fc.bias": torch.zeros(1000),
+    }
+    assert state["layer2.0.downsample.0.weight"].shape == (128, 64, 1, 1)
+    assert len(state) == 122  # as torchvision's resnet18-f37072fd.pth
     path = tmp_path / "resnet18.pth"
-    torch.save(backbone.state_dict(), path)
+    torch.save(state, path)
     cfg = ModelConfig(encoder_weights=str(path), inputs=("rgb", "depth", "mask"))
     net = DepthCompletionNet(cfg)
     conv1 = net.encoder.stem[0]
