@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The small-scale experiment of docs/experiments.md: sim-to-real table and both ablation sets.
 # Data (made beforehand, see docs/experiments.md): REAL = a fused active-stereo batch
-# (`realdata fuse`), NYU = bench/nyu_standin.py, SYN = the demo's parametric batch.
+# (`realdata fuse`), NYU = bench/nyu_standin.py, SYN = a parametric batch (the demo's, or 16
+# scenes of configs/synth/pile.yaml).
 set -euo pipefail
 REAL=${REAL:-/work/runs/as16_fused}
 NYU=${NYU:-/work/runs/nyu_standin}
@@ -11,6 +12,15 @@ STEPS=${STEPS:-150}
 BIN=.venv/bin
 COMMON=(optim.batch_size=4 "data.augment.crop_hw=[96,128]" eval.every=50 eval.max_frames=12
         tensorboard=false log_every=50)
+# Sim-to-real with the shipped network (configs/train/learning.yaml: width 0.375, hole-share
+# Huber loss, residual over joint bilateral; the synthetic frames re-degraded online), steps
+# rather than minutes so that the load of the machine does not change the result.
+S2R_STEPS=${S2R_STEPS:-700}
+$BIN/model sim2real --config configs/train/learning.yaml --real "$REAL" --nyuv2 "$NYU" \
+  --synthetic "$SYN" --out "$OUT/sim2real_learning_$S2R_STEPS" --steps "$S2R_STEPS" --device cpu \
+  --set eval.region=holes eval.every=100 eval.max_frames=12 tensorboard=false log_every=50
+[ "${ONLY_SIM2REAL:-0}" = 1 ] && exit 0
+# The runs of the old settings (paper's L1, nearest fill; see docs/experiments.md "Data" on).
 $BIN/model sim2real --config configs/train/ours.yaml --real "$REAL" --nyuv2 "$NYU" \
   --synthetic "$SYN" --out "$OUT/sim2real" --steps "$STEPS" --device cpu --set "${COMMON[@]}"
 SOURCES="data.sources=[{path: $REAL, domain: real, weight: 1, val_weight: 0.85}, {path: $NYU, domain: nyuv2, weight: 1, val_weight: 0.15}]"

@@ -1,0 +1,47 @@
+"""The completer interface and the checks every completer makes on its inputs."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from realdata.camera import CameraInfo
+
+
+class Completer(Protocol):
+    name: str
+
+    def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
+        """(H, W, 3) uint8, (H, W) float32 m (0 = invalid) -> (H, W) float32 m."""
+        ...
+
+
+def as_depth(depth: np.ndarray, what: str = "depth") -> np.ndarray:
+    """A float32 copy of an (H, W) floating depth map in metres with invalid pixels set to 0.
+
+    Invalid = not finite or <= 0. Integer arrays are refused: they are usually millimetres.
+    """
+    depth = np.asarray(depth)
+    if depth.ndim != 2 or depth.size == 0:
+        raise ValueError(f"{what}: expected an (H, W) array in metres, got shape {depth.shape}")
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise ValueError(
+            f"{what}: expected a floating (H, W) array in metres (float32), got dtype "
+            f"{depth.dtype}; convert integer millimetres with depth_mm * 1e-3"
+        )
+    out = depth.astype(np.float32, copy=True)
+    out[~(np.isfinite(out) & (out > 0))] = 0.0
+    return out
+
+
+def as_rgb(rgb: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Check an (H, W, 3) uint8 image of the depth map's size."""
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[:2] != tuple(shape):
+        raise ValueError(
+            f"rgb: expected shape ({shape[0]}, {shape[1]}, 3) to match the depth, got {rgb.shape}"
+        )
+    if rgb.dtype != np.uint8:
+        raise ValueError(f"rgb: expected dtype uint8, got {rgb.dtype}")
+    return rgb

@@ -1,0 +1,146 @@
+"""The Levin et al. colorization fill of the NYU Depth v2 toolbox."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+
+from model.completers.base import as_depth, as_rgb
+from realdata.camera import CameraInfo
+
+_OFFSETS_3X3 = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
+
+
+def _gray(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 -> (H, W) float64 in [0, 1] with MATLAB ``rgb2gray`` weights."""
+    return rgb.astype(np.float64) @ np.array([0.2989, 0.5870, 0.1140]) / 255.0
+
+
+def _colorization_weights(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Affinities of ``fill_depth_colorization.m`` to the 8 neighbours of every pixel.
+
+    Returns (8, H, W) weights (each pixel's weights sum to 1; 0 outside the image) and the
+    (8, H, W) bool mask of neighbours inside the image.
+    """
+    h, w = gray.shape
+    padded = np.pad(gray, 1, constant_values=np.nan)
+    nb = np.stack([padded[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w] for dy, dx in _OFFSETS_3X3])
+    inside = np.isfinite(nb)
+    window = np.concatenate([nb, gray[None]], axis=0)
+    # Variance of the window including the centre (MATLAB: mean((gvals - mean(gvals)).^2)).
+    c_var = np.nanvar(window, axis=0)
+    diff2 = np.where(inside, (nb - gray[None]) ** 2, np.inf)
+    mgv = diff2.min(axis=0)
+    csig = np.maximum(c_var * 0.6, -mgv / np.log(0.01))
+    csig = np.maximum(csig, 2e-6)
+    weights = np.where(inside, np.exp(-np.where(inside, diff2, 0.0) / csig[None]), 0.0)
+    weights /= weights.sum(axis=0, keepdims=True)
+    return weights, inside
+
+
+def colorization_fill(
+    rgb: np.ndarray, depth: np.ndarray, alpha: float = 1.0, tol: float = 1e-3
+) -> np.ndarray:
+    """Levin et al. colorization fill, as ``fill_depth_colorization.m`` of the NYU Depth v2
+    toolbox (Silberman et al. 2012).
+
+    Every pixel's depth is the affinity-weighted mean of its 8 neighbours, with affinities
+    ``exp(-(g_n - g)^2 / csig)`` from the grey image (csig = 0.6 x window variance, at least
+    ``-min((g_n - g)^2) / ln 0.01`` and 2e-6); valid pixels are also pulled to their
+    measurement with weight ``alpha``. The toolbox solves this for all H x W pixels and then
+    puts the measured values back at valid pixels.
+
+    Speed-up, equivalent to within ``tol``: the deviation of a valid pixel from its
+    measurement decays by 1 / (1 + alpha) per pixel away from a hole, so only the holes and
+    valid pixels within ``ceil(ln tol / ln(1 / (1 + alpha)))`` px of one (10 px for the
+    defaults) are unknowns; valid pixels further out are fixed at their measurement. On the
+    D415 frame of ``bench/completer_traps.py`` the result differs from the full toolbox system
+    by < 1e-6 m even with tol = 1e-2. Measured on a 2-core CPU (shared, load ~1.5): 640 x 480
+    with 15% holes in blobs 1.0-1.2 s, the D415 640 x 360 frame with 24% holes ~1.4 s (the
+    full system with spsolve's defaults: ~9 s at 640 x 480).
+
+    Args:
+        rgb: (H, W, 3) uint8 image registered to the depth.
+        depth: (H, W) float metres, 0 = invalid.
+        alpha: weight of the measurement at valid pixels (> 0), default 1 as in the toolbox.
+        tol: relative truncation of the band of valid unknowns (0 < tol < 1), default 1e-3.
+
+    Returns:
+        (H, W) float32 metres; valid pixels keep their exact input value, holes are filled.
+        All zeros if no pixel is valid.
+    """
+    depth = as_depth(depth)
+    rgb = as_rgb(rgb, depth.shape)
+    if not alpha > 0:
+        raise ValueError(f"alpha must be positive (the system is singular at 0), got {alpha}")
+    if not 0 < tol < 1:
+        raise ValueError(f"tol must be in (0, 1), got {tol}")
+    valid = depth > 0
+    if valid.all() or not valid.any():
+        return depth
+    h, w = depth.shape
+    band = math.ceil(math.log(tol) / math.log(1.0 / (1.0 + alpha)))
+    holes = ~valid
+    unknown = cv2.dilate(holes.astype(np.uint8), np.ones((2 * band + 1,) * 2, np.uint8)) > 0
+    n = int(unknown.sum())
+    index = np.full((h, w), -1, np.int64)
+    index[unknown] = np.arange(n)
+
+    weights, inside = _colorization_weights(_gray(rgb))
+    d64 = depth.astype(np.float64)
+    rows, cols, vals = [], [], []
+    rhs = np.where(valid, alpha * d64, 0.0)[unknown]
+    diag = np.where(valid, 1.0 + alpha, 1.0)[unknown]
+    rows.append(np.arange(n))
+    cols.append(np.arange(n))
+    vals.append(diag)
+    ys, xs = np.nonzero(unknown)
+    for k, (dy, dx) in enumerate(_OFFSETS_3X3):
+        ny, nx = ys + dy, xs + dx
+        ok = inside[k][ys, xs]
+        ny, nx, src = ny[ok], nx[ok], np.nonzero(ok)[0]
+        wk = weights[k][ys[ok], xs[ok]]
+        j = index[ny, nx]
+        free = j >= 0
+        rows.append(src[free])
+        cols.append(j[free])
+        vals.append(-wk[free])
+        # Neighbours outside the band are valid pixels fixed at their measurement.
+        np.add.at(rhs, src[~free], wk[~free] * d64[ny[~free], nx[~free]])
+    a = scipy.sparse.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+    # The pattern is symmetric and A is diagonally dominant: minimum degree on A^T + A and no
+    # pivoting is stable and ~1.6x faster than spsolve's default (COLAMD, partial pivoting).
+    lu = scipy.sparse.linalg.splu(
+        a.tocsc(),
+        permc_spec="MMD_AT_PLUS_A",
+        diag_pivot_thresh=0.0,
+        options={"SymmetricMode": True},
+    )
+    x = lu.solve(rhs)
+    out = depth.copy()
+    out[holes] = np.maximum(x[index[holes]], 0.0)
+    return out
+
+
+class ColorizationFill:
+    """Levin et al. colorization fill of the NYU toolbox (:func:`colorization_fill`).
+
+    Args:
+        alpha: weight of the measurement at valid pixels, default 1.0.
+        tol: truncation of the solved band, default 1e-3.
+    """
+
+    name = "colorization"
+
+    def __init__(self, alpha: float = 1.0, tol: float = 1e-3):
+        self.alpha = alpha
+        self.tol = tol
+
+    def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
+        return colorization_fill(rgb, depth_raw, alpha=self.alpha, tol=self.tol)
