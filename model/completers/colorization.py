@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import cv2
 import numpy as np
@@ -128,6 +130,7 @@ def colorization_fill(
     return out
 
 
+@dataclass(frozen=True)
 class ColorizationFill:
     """Levin et al. colorization fill of the NYU toolbox (:func:`colorization_fill`).
 
@@ -136,11 +139,9 @@ class ColorizationFill:
         tol: truncation of the solved band, default 1e-3.
     """
 
-    name = "colorization"
-
-    def __init__(self, alpha: float = 1.0, tol: float = 1e-3):
-        self.alpha = alpha
-        self.tol = tol
+    name: ClassVar[str] = "colorization"
+    alpha: float = 1.0
+    tol: float = 1e-3
 
     def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
-        return colorization_fill(rgb, depth_raw, alpha=self.alpha, tol=self.tol)
+        return colorization_fill(rgb, depth_raw, **asdict(self))

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass
+from typing import ClassVar
+
 import cv2
 import numpy as np
 
@@ -114,6 +117,7 @@ def ip_basic_fill(
     return np.maximum(out, 0.0).astype(np.float32)
 
 
+@dataclass(frozen=True)
 class IPBasicFill:
     """IP-Basic ``fill_in_fast`` (:func:`ip_basic_fill`).
 
@@ -125,25 +129,11 @@ class IPBasicFill:
         scale: multiply depth by this before the pipeline, divide after; default 1.0.
     """
 
-    name = "ip_basic"
-
-    def __init__(
-        self,
-        max_depth: float = 100.0,
-        blur_type: str = "bilateral",
-        extrapolate: bool = False,
-        scale: float = 1.0,
-    ):
-        self.max_depth = max_depth
-        self.blur_type = blur_type
-        self.extrapolate = extrapolate
-        self.scale = scale
+    name: ClassVar[str] = "ip_basic"
+    max_depth: float = 100.0
+    blur_type: str = "bilateral"
+    extrapolate: bool = False
+    scale: float = 1.0
 
     def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
-        return ip_basic_fill(
-            depth_raw,
-            max_depth=self.max_depth,
-            extrapolate=self.extrapolate,
-            blur_type=self.blur_type,
-            scale=self.scale,
-        )
+        return ip_basic_fill(depth_raw, **asdict(self))

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -172,6 +174,7 @@ def joint_bilateral_fill(
     return np.maximum(out, 0.0)
 
 
+@dataclass(frozen=True)
 class JointBilateralFill:
     """RGB-guided cross bilateral hole fill, coarse to fine (:func:`joint_bilateral_fill`).
 
@@ -183,29 +186,12 @@ class JointBilateralFill:
         min_weight: least total weight to fill at a finer scale, default 1e-3.
     """
 
-    name = "joint_bilateral"
-
-    def __init__(
-        self,
-        radius_px: int = 4,
-        sigma_space_px: float = 2.0,
-        sigma_color: float = 15.0,
-        levels: int = 6,
-        min_weight: float = 1e-3,
-    ):
-        self.radius_px = radius_px
-        self.sigma_space_px = sigma_space_px
-        self.sigma_color = sigma_color
-        self.levels = levels
-        self.min_weight = min_weight
+    name: ClassVar[str] = "joint_bilateral"
+    radius_px: int = 4
+    sigma_space_px: float = 2.0
+    sigma_color: float = 15.0
+    levels: int = 6
+    min_weight: float = 1e-3
 
     def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
-        return joint_bilateral_fill(
-            rgb,
-            depth_raw,
-            radius_px=self.radius_px,
-            sigma_space_px=self.sigma_space_px,
-            sigma_color=self.sigma_color,
-            levels=self.levels,
-            min_weight=self.min_weight,
-        )
+        return joint_bilateral_fill(rgb, depth_raw, **asdict(self))

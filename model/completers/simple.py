@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass
+from typing import ClassVar
+
 import cv2
 import numpy as np
 from scipy import ndimage
@@ -78,6 +81,7 @@ def telea_fill(depth: np.ndarray, radius_px: int = 5) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
 class TeleaFill:
     """Telea inpainting of the holes in uint16 mm (:func:`telea_fill`).
 
@@ -85,10 +89,8 @@ class TeleaFill:
         radius_px: inpainting radius in pixels, default 5.
     """
 
-    name = "telea"
-
-    def __init__(self, radius_px: int = 5):
-        self.radius_px = radius_px
+    name: ClassVar[str] = "telea"
+    radius_px: int = 5
 
     def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
-        return telea_fill(depth_raw, radius_px=self.radius_px)
+        return telea_fill(depth_raw, **asdict(self))
