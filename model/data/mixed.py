@@ -1,0 +1,322 @@
+"""The mixed-domain dataset: every source's frames of one split, loaded, filled, re-degraded
+online and augmented by the sample's seed."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Collection, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from model.data.augment import augment_sample
+from model.data.config import AugmentConfig, SourceConfig
+from model.data.samples import FRAME_EXTRAS, arrays_to_sample, frame_to_sample, refill
+from realdata.frames import (
+    SPLITS,
+    Frame,
+    FrameError,
+    FrameRecord,
+    load_frame,
+    read_manifest,
+    report_broken_frame,
+)
+from realdata.nyuv2 import DOMAIN as NYU_DOMAIN
+from realdata.nyuv2 import NYUv2Sample, iter_nyuv2_samples
+from realdata.splits import split_scenes
+
+
+def read_scene_objects(root: str | Path, scenes: Iterable[str]) -> dict[str, tuple[str, ...]]:
+    """The objects of each scene from ``root/scenes/<scene>/scene.json`` (a
+    ``SceneSpec.to_dict()``): the part family of each object, or the CAD file's name without
+    suffix for ``kind: cad``. A scene without a description or objects (a real capture) has
+    none. Raises FrameError naming a description that is not valid JSON."""
+    out: dict[str, tuple[str, ...]] = {}
+    for scene in scenes:
+        path = Path(root) / "scenes" / scene / "scene.json"
+        names: list[str] = []
+        if path.is_file():
+            try:
+                desc = json.loads(path.read_text())
+                for obj in desc.get("objects", ()):
+                    mesh = obj["mesh"]
+                    kind = str(mesh["kind"])
+                    names.append(Path(str(mesh.get("path", ""))).stem if kind == "cad" else kind)
+            except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as err:
+                raise FrameError(path, f"not a scene description with objects: {err!r}") from err
+        out[scene] = tuple(sorted(set(names)))
+    return out
+
+
+@dataclass(frozen=True)
+class _Entry:
+    """One frame of a :class:`MixedDataset`: where it comes from and how to load it."""
+
+    source: int
+    id: str
+    scene: str
+    domain: str
+    root: Path
+    record: FrameRecord | None = None
+    arrays: NYUv2Sample | None = None
+
+
+class NoFramesError(ValueError):
+    """A split with no usable frame; ``skipped``: ``(frame id, why)`` of the frames refused."""
+
+    def __init__(self, message: str, skipped: list[tuple[str, str]]):
+        super().__init__(message)
+        self.skipped = list(skipped)
+
+
+class MixedDataset(torch.utils.data.Dataset):
+    """The frames of one split of several sources, each labelled with its domain.
+
+    Frames are ordered by source (in the given order), then by frame id. Keys: an ``int``
+    gives the un-augmented frame; ``(index, sample_seed)`` (what :class:`MixedBatchSampler`
+    yields) gives it augmented from ``np.random.default_rng(sample_seed)`` alone, so the result
+    does not depend on which process computes it. A sample is the dict of
+    :func:`arrays_to_sample` plus ``domain_id``, a 0-d int64 tensor indexing ``domain_names``.
+
+    Args:
+        sources: the datasets (:class:`SourceConfig`).
+        split: ``train``, ``val`` or ``test`` (after each source's ``split_by``); None = all.
+        fill: the classical completer making the input fill (``ModelConfig.fill``).
+        augment: transforms for ``(index, seed)`` keys; None = none (the seed is unused).
+        cache: keep samples in memory; frames of ``kind: frames`` sources are then loaded here,
+            and broken ones reported and skipped (listed in ``skipped``). Without it they are
+            loaded on access and a broken one raises its FrameError. ``kind: nyuv2`` frames
+            are always held in memory, as arrays (imported once, here).
+
+    Attributes:
+        domains: the domain of each index.
+        domain_names: the sorted distinct domains; ``domain_id`` indexes this list.
+        ids, source_index: frame id and source position of each index.
+    """
+
+    def __init__(
+        self,
+        sources: Sequence[SourceConfig],
+        split: str | None = "train",
+        fill: str = "nearest",
+        augment: AugmentConfig | None = None,
+        cache: bool = True,
+    ):
+        if not sources:
+            raise ValueError("MixedDataset needs at least one source")
+        if split is not None and split not in SPLITS:
+            raise ValueError(f"split {split!r} is not one of {SPLITS} (or None)")
+        self.sources = tuple(sources)
+        self.split = split
+        self.fill = fill
+        self.augment = augment
+        self.cache = cache
+        self.skipped: list[tuple[str, str]] = []
+        self._entries: list[_Entry] = []
+        self._cache: dict[int, dict[str, torch.Tensor]] = {}
+        # Online re-degradation: per source its parametric config, per frame its geometry
+        # (None: kept as stored), computed on first use.
+        self._degrade_cfg: dict[int, object] = {}
+        self._geometry: dict[int, object] = {}
+        self._scales: list[tuple[int, float | None]] = []  # (width px, fx px) per loaded frame
+        self._specs: dict[tuple[int, str], object] = {}
+        for si, src in enumerate(self.sources):
+            if src.kind == "frames":
+                self._add_frames(si, src)
+            else:
+                self._add_nyuv2(si, src)
+        if not self._entries:
+            names = ", ".join(s.path for s in self.sources)
+            why = f" ({len(self.skipped)} skipped: {self.skipped[0][1]})" if self.skipped else ""
+            raise NoFramesError(
+                f"no usable frames in split {split!r} of the sources {names}{why}", self.skipped
+            )
+        self.domains = [e.domain for e in self._entries]
+        self.domain_names = sorted(set(self.domains))
+        self.ids = [e.id for e in self._entries]
+        self.source_index = [e.source for e in self._entries]
+        self._domain_id = {d: i for i, d in enumerate(self.domain_names)}
+
+    def _splits(self, src: SourceConfig, items: list[tuple[str, str]], root: Path) -> list[str]:
+        """The split of each ``(scene, stored split)`` after ``src.split_by``; test stays test."""
+        if src.split_by == "manifest":
+            return [sp for _, sp in items]
+        movable = sorted({sc for sc, sp in items if sp != "test"})
+        keys: Mapping[str, Collection[str]] | list[str] = movable
+        if src.split_by == "object":
+            keys = read_scene_objects(root, movable)
+            if movable and not any(keys.values()):
+                raise ValueError(
+                    f"{root}: split_by 'object' but no scenes/<scene>/scene.json lists objects"
+                )
+        new = split_scenes(keys, src.split_by, src.split_seed, src.val_fraction)
+        return [sp if sp == "test" else new[sc] for sc, sp in items]
+
+    def _extras(self, rec: FrameRecord, src: SourceConfig) -> tuple[str, ...]:
+        wanted = FRAME_EXTRAS + (("normals",) if src.redegrade else ())
+        return tuple(k for k in wanted if k in rec.paths)
+
+    def _add_frames(self, si: int, src: SourceConfig) -> None:
+        root = Path(src.path)
+        if src.redegrade:
+            from synth.online import parametric_config
+
+            self._degrade_cfg[si] = parametric_config(root, src.redegrade_config)
+        records = read_manifest(root)
+        splits = self._splits(src, [(r.scene, r.split) for r in records], root)
+        chosen = sorted(
+            (r for r, sp in zip(records, splits, strict=True) if self._keep(sp)),
+            key=lambda r: r.id,
+        )
+        for rec in chosen:
+            entry = _Entry(si, rec.id, rec.scene, src.domain or rec.domain, root, record=rec)
+            if self.cache:
+                try:
+                    frame = load_frame(root, rec, self._extras(rec, src))
+                    if not (frame.depth_gt > 0).any():
+                        raise FrameError(
+                            root / rec.paths["depth_gt"], "no valid ground truth pixel"
+                        )
+                except FrameError as err:
+                    report_broken_frame(rec, err)
+                    self.skipped.append((rec.id, str(err)))
+                    continue
+                self._cache[len(self._entries)] = frame_to_sample(frame, self.fill)
+                fx = frame.camera.intrinsics.fx if frame.camera is not None else None
+                self._scales.append((int(frame.rgb.shape[1]), fx))
+                if src.redegrade:
+                    self._geometry[len(self._entries)] = self._frame_geometry(si, frame)
+            self._entries.append(entry)
+
+    def _add_nyuv2(self, si: int, src: SourceConfig) -> None:
+        samples = list(iter_nyuv2_samples(src.path, src.nyuv2))
+        splits = self._splits(src, [(s.scene, s.split) for s in samples], Path(src.path))
+        kept = [s for s, sp in zip(samples, splits, strict=True) if self._keep(sp)]
+        for s in sorted(kept, key=lambda s: s.id):
+            entry = _Entry(si, s.id, s.scene, src.domain or NYU_DOMAIN, Path(src.path), arrays=s)
+            if self.cache:
+                self._cache[len(self._entries)] = arrays_to_sample(
+                    s.rgb, s.depth_raw, s.depth_gt, self.fill
+                )
+                entry = dataclasses.replace(entry, arrays=None)
+            self._entries.append(entry)
+
+    def pixel_scale(self) -> dict:
+        """The pixel scale of the loaded frames: ``{"width": median width px, "fx": median
+        focal length px}`` (None where unknown: nothing loaded, or uncached, or no cameras).
+        Inference resizes other cameras' frames to it (:class:`model.inference.NetworkCompleter`).
+        """
+        widths = [w for w, _ in self._scales]
+        fxs = [f for _, f in self._scales if f]
+        return {
+            "width": int(np.median(widths)) if widths else None,
+            "fx": float(np.median(fxs)) if fxs else None,
+        }
+
+    def _keep(self, split: str) -> bool:
+        return self.split is None or split == self.split
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def base_sample(self, i: int) -> dict[str, torch.Tensor]:
+        """Frame ``i`` as :func:`arrays_to_sample` makes it (shared with the cache: do not
+        modify it in place)."""
+        if not 0 <= i < len(self._entries):
+            raise IndexError(f"index {i} out of range for {len(self._entries)} frames")
+        if i in self._cache:
+            return self._cache[i]
+        e = self._entries[i]
+        if e.arrays is not None:
+            sample = arrays_to_sample(
+                e.arrays.rgb, e.arrays.depth_raw, e.arrays.depth_gt, self.fill
+            )
+        else:
+            assert e.record is not None
+            src = self.sources[e.source]
+            frame = load_frame(e.root, e.record, self._extras(e.record, src))
+            sample = frame_to_sample(frame, self.fill)
+            if src.redegrade and i not in self._geometry:
+                self._geometry[i] = self._frame_geometry(e.source, frame)
+        if self.cache:
+            self._cache[i] = sample
+        return sample
+
+    def _frame_geometry(self, si: int, frame: Frame):
+        from synth.online import frame_geometry, read_scene_spec
+
+        key = (si, frame.record.scene)
+        if key not in self._specs:
+            self._specs[key] = read_scene_spec(self.sources[si].path, frame.record.scene)
+        return frame_geometry(frame, self._specs[key])
+
+    def redegradable(self, i: int) -> bool:
+        """Whether training samples of frame ``i`` get a fresh ``depth_raw`` (see
+        :attr:`SourceConfig.redegrade`); loads the frame if it is not loaded yet."""
+        if not self.sources[self._entries[i].source].redegrade:
+            return False
+        if i not in self._geometry:
+            self.base_sample(i)
+            if i not in self._geometry:  # cached by an earlier base_sample without geometry
+                e = self._entries[i]
+                assert e.record is not None
+                frame = load_frame(e.root, e.record, self._extras(e.record, self.sources[e.source]))
+                self._geometry[i] = self._frame_geometry(e.source, frame)
+        return self._geometry[i] is not None
+
+    @property
+    def static_frames(self) -> int:
+        """Frames of ``redegrade`` sources that keep their stored measurement (loaded ones)."""
+        return sum(1 for g in self._geometry.values() if g is None)
+
+    def _redegraded(self, i: int, sample: dict, seed: int) -> dict[str, torch.Tensor]:
+        """``sample`` with a fresh ``depth_raw`` and ``mask`` (no ``fill``) drawn from frame
+        ``i``'s geometry by the generator ``SeedSequence([seed, 1])``."""
+        from synth.online import redegrade
+
+        e = self._entries[i]
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+        raw = redegrade(self._geometry[i], self._degrade_cfg[e.source], rng)
+        out = {k: v for k, v in sample.items() if k != "fill"}
+        out["depth_raw"] = torch.from_numpy(raw)[None]
+        out["mask"] = (out["depth_raw"] > 0).float()
+        return out
+
+    def __getitem__(self, key: int | tuple[int, int]) -> dict[str, torch.Tensor]:
+        if isinstance(key, tuple):
+            i, seed = int(key[0]), int(key[1])
+            sample = self.base_sample(i)
+            fresh = self.redegradable(i)
+            if fresh:
+                sample = self._redegraded(i, sample, seed)
+            if self.augment is not None:
+                sample = augment_sample(sample, self.augment, np.random.default_rng(seed))
+            if fresh:
+                sample = refill(sample, self.fill)
+        else:
+            i = int(key)
+            sample = self.base_sample(i)
+        out = dict(sample)
+        out["domain_id"] = torch.tensor(self._domain_id[self.domains[i]], dtype=torch.int64)
+        return out
+
+    def domain_weights(self, which: str = "weight") -> dict[str, float]:
+        """Domain -> the summed ``weight`` (or ``val_weight``) of the sources with frames in
+        it, for :class:`MixedBatchSampler`; a source spanning several domains (``domain: ""``
+        over mixed records) shares its weight among them by frame count."""
+        if which not in ("weight", "val_weight"):
+            raise ValueError(f"which must be 'weight' or 'val_weight', got {which!r}")
+        counts: dict[int, dict[str, int]] = {}
+        for e in self._entries:
+            per = counts.setdefault(e.source, {})
+            per[e.domain] = per.get(e.domain, 0) + 1
+        out: dict[str, float] = {}
+        for si, per in counts.items():
+            w = getattr(self.sources[si], which)
+            total = sum(per.values())
+            for d, n in per.items():
+                out[d] = out.get(d, 0.0) + w * (n / total)
+        return dict(sorted(out.items()))
