@@ -1,71 +1,27 @@
-"""TSDF ground truth for multi-view captures: fuse every view of a scene, ray-cast it back.
-
-For a static rig of calibrated cameras, the ground truth of one view is the surface that all
-views agree on. :func:`fuse_views` integrates the measured depth of every view into an
-Open3D ``VoxelBlockGrid`` TSDF and extracts its triangle mesh (marching cubes);
-:func:`render_view` ray-casts that mesh into a view (``RaycastingScene``) and reads, for each
-pixel, how many observations the TSDF has at the surface it hit (the confidence).
-:func:`fuse_dataset` does this for every scene of a frame-format dataset and writes a new
-dataset whose ``depth_gt`` is the fused re-projection.
-
-Conventions (DESIGN.md): metres, OpenCV axes, ``T_world_cam`` camera-to-world, depth z along
-the optical axis, 0 = invalid. Open3D's own conventions are converted here and nowhere else:
-
-- Open3D reads a voxel's depth at pixel ``int(u)`` (truncation) of its projection
-  ``u = fx x / z + cx``, i.e. it puts pixel ``i``'s centre at ``i + 0.5``; the project puts it
-  at ``i`` (:mod:`realdata.camera`). The intrinsics given to Open3D's integration therefore
-  have ``cx + 0.5, cy + 0.5``, so that each voxel reads its nearest pixel.
-- Rays are built here through the project's pixel centres (not with
-  ``RaycastingScene.create_rays_pinhole``, which casts through ``u + 0.5``), with directions
-  whose camera-frame z is 1, so the hit distance is the z depth.
-- ``VoxelBlockGrid.ray_cast`` reads about half a voxel too deep (DEPENDENCIES.md); the
-  extracted mesh is ray-cast instead.
-- Open3D keeps voxels whose weight is strictly above its threshold; weights are counts of
-  observations, so ``FusionConfig.weight_threshold`` (inclusive) is passed minus 0.5.
-
-Voxel ``(i, j, k)`` of the grid lies at ``(i, j, k) * voxel_m`` in world coordinates; each
-integrated view adds 1 to the weight of every voxel it updates (the voxels in front of its
-measured surface and up to the truncation distance behind it, within the blocks near its
-surface).
-"""
+"""TSDF fusion of a scene's views with Open3D, and the fused surface rendered back into a view
+(depth, observation weight)."""
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from realdata.camera import CameraInfo, Intrinsics, pixel_rays
-from realdata.config import ConfigError, load_config, to_dict
-from realdata.frames import (
-    OPTIONAL_IMAGES,
-    SYNTHETIC_DEPTH_SCALE,
-    DatasetWriter,
-    FrameError,
-    FrameRecord,
-    atomic_write_bytes,
-    load_frame,
-    read_dataset_meta,
-    read_manifest,
-    write_frame_files,
-)
+from realdata.camera import Intrinsics, pixel_rays
 
 if TYPE_CHECKING:
     import open3d
 
 # Images of a source frame that fusion makes anew instead of copying.
-_REMADE_IMAGES = ("depth_true", "confidence")
+REMADE_IMAGES = ("depth_true", "confidence")
 
 
-def _o3d():
+def open3d_module():
     """The ``open3d`` module, imported on first use (it takes about 1.5 s to import)."""
     import open3d
 
@@ -207,7 +163,7 @@ def fuse_views(views: Sequence[View], cfg: FusionConfig | None = None) -> FusedS
         ValueError: a view of the wrong shape, dtype or values.
         FusionError: no valid depth at all, or no surface above the weight threshold.
     """
-    o3d = _o3d()
+    o3d = open3d_module()
     o3c = o3d.core
     cfg = cfg or FusionConfig()
     if not views:
@@ -298,7 +254,7 @@ def voxel_linear_indices(fused: FusedScene, points: np.ndarray) -> tuple[np.ndar
             (``buf * res**3 + z * res**2 + y * res + x``, x fastest); 0 where ``found`` is False.
         found: (N,) bool, whether that voxel's block is allocated.
     """
-    o3c = _o3d().core
+    o3c = open3d_module().core
     res = fused.cfg.block_resolution
     vox = np.rint(np.asarray(points, np.float64) / fused.cfg.voxel_m).astype(np.int64)
     block = np.floor_divide(vox, res)
@@ -314,7 +270,7 @@ def voxel_linear_indices(fused: FusedScene, points: np.ndarray) -> tuple[np.ndar
 def voxel_weights(fused: FusedScene, points: np.ndarray) -> np.ndarray:
     """(N,) float32 TSDF weight (observations) of the voxel nearest to each (N, 3) world point
     (metres); 0 where no block is allocated."""
-    o3c = _o3d().core
+    o3c = open3d_module().core
     if len(points) == 0:
         return np.zeros(0, np.float32)
     index, found = voxel_linear_indices(fused, points)
@@ -342,7 +298,7 @@ def render_view(
         confidence: (H, W) uint16, the TSDF weight (number of observations) of the voxel
             nearest to the hit, rounded and clipped to uint16; 0 where depth is 0.
     """
-    o3c = _o3d().core
+    o3c = open3d_module().core
     T = np.asarray(T_world_cam, np.float64)
     dirs = pixel_rays(intr).reshape(-1, 3) @ T[:3, :3].T  # camera-frame z = 1
     origins = np.broadcast_to(T[:3, 3], dirs.shape)
@@ -363,7 +319,7 @@ def render_view(
 
 def save_mesh(fused: FusedScene, path: str | Path) -> None:
     """Write the fused mesh as a binary PLY (world metres; vertex colours if fused) atomically."""
-    o3d = _o3d()
+    o3d = open3d_module()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.ply")
@@ -374,222 +330,3 @@ def save_mesh(fused: FusedScene, path: str | Path) -> None:
     if not o3d.io.write_triangle_mesh(str(tmp), legacy, write_ascii=False):
         raise FusionError(f"{path}: could not write the mesh")
     os.replace(tmp, path)
-
-
-# ----------------------------------------------------------------------------- datasets
-
-
-def depth_errors(pred: np.ndarray, true: np.ndarray) -> dict[str, float | int | None]:
-    """Error of a depth against the truth, pooled over pixels, metres.
-
-    Args:
-        pred, true: same-shape float depth in metres, 0 = invalid.
-
-    Returns:
-        ``mae_m``, ``rmse_m``: over pixels where both are valid (None when there are none);
-        ``hole_rate``: fraction of true-valid pixels where ``pred`` is 0 (None without any);
-        ``valid_true_px``,
-        ``both_px``: the pixel counts.
-    """
-    true_ok = true > 0
-    both = true_ok & (pred > 0)
-    err = (pred[both].astype(np.float64) - true[both]).ravel()
-    n_true, n_both = int(true_ok.sum()), int(both.sum())
-    return {
-        "mae_m": float(np.abs(err).mean()) if n_both else None,
-        "rmse_m": float(np.sqrt((err**2).mean())) if n_both else None,
-        "hole_rate": 1.0 - n_both / n_true if n_true else None,
-        "valid_true_px": n_true,
-        "both_px": n_both,
-    }
-
-
-def _fits(depths: Sequence[np.ndarray], scale: float) -> bool:
-    return all(float(d.max(initial=0.0)) <= 65535 * scale for d in depths)
-
-
-def _fuse_scene(
-    src: Path, out: Path, scene: str, recs: list[FrameRecord], cfg: FusionConfig
-) -> tuple[list[FrameRecord], dict]:
-    """Fuse one scene of ``src`` and write its frames, mesh and scene.json under ``out``."""
-    frames = []
-    for rec in recs:
-        extras = [k for k in rec.paths if k in OPTIONAL_IMAGES]
-        frames.append(load_frame(src, rec, extras))
-    views = [(f.depth_raw, f.rgb, f.camera.intrinsics, f.camera.T_world_cam) for f in frames]
-    fused = fuse_views(views, cfg)
-    t0 = time.perf_counter()
-    rendered = [render_view(fused, f.camera.intrinsics, f.camera.T_world_cam) for f in frames]
-    t_render = time.perf_counter() - t0
-
-    records, trues, fused_all, raw_all = [], [], [], []
-    for f, (depth_gt, confidence) in zip(frames, rendered, strict=True):
-        if "depth_true" in f.extras:
-            depth_true = f.extras["depth_true"]
-        elif np.any(f.depth_gt > 0):
-            depth_true = f.depth_gt
-        else:
-            depth_true = None
-        extras = {k: v for k, v in f.extras.items() if k not in _REMADE_IMAGES}
-        extras["confidence"] = confidence
-        if depth_true is not None:
-            extras["depth_true"] = depth_true
-            trues.append(depth_true)
-            fused_all.append(depth_gt)
-            raw_all.append(f.depth_raw)
-        # Fused ground truth is stored at 0.1 mm (DESIGN.md) whenever the depths fit it.
-        depths = [f.depth_raw, depth_gt] + ([depth_true] if depth_true is not None else [])
-        scale = SYNTHETIC_DEPTH_SCALE
-        if not _fits(depths, scale):
-            scale = f.camera.depth_scale
-        sensor = dict(f.camera.sensor)
-        sensor["depth_gt_source"] = "tsdf_fusion"
-        sensor["fusion"] = {"voxel_m": cfg.voxel_m, "views": len(frames)}
-        camera = CameraInfo(
-            intrinsics=f.camera.intrinsics,
-            T_world_cam=f.camera.T_world_cam,
-            depth_scale=scale,
-            sensor=sensor,
-        )
-        records.append(
-            write_frame_files(
-                out,
-                scene=scene,
-                view=f.record.view,
-                split=f.record.split,
-                domain=f.record.domain,
-                rgb=f.rgb,
-                depth_raw=f.depth_raw,
-                depth_gt=depth_gt,
-                camera=camera,
-                extras=extras,
-            )
-        )
-    save_mesh(fused, out / "scenes" / scene / "fused.ply")
-    scene_json = src / "scenes" / scene / "scene.json"
-    if scene_json.is_file():
-        atomic_write_bytes(out / "scenes" / scene / "scene.json", scene_json.read_bytes())
-
-    stats: dict[str, Any] = {
-        "views": len(frames),
-        "triangles": fused.triangles,
-        "seconds_integrate": fused.seconds["integrate"],
-        "seconds_extract": fused.seconds["extract"],
-        "seconds_render": t_render,
-        "valid_fused": float(np.mean([(d > 0).mean() for d, _ in rendered])),
-    }
-    if trues:
-        flat = [np.concatenate([a.ravel() for a in arrs]) for arrs in (fused_all, raw_all, trues)]
-        stats["fused_vs_true"] = depth_errors(flat[0], flat[2])
-        stats["raw_vs_true"] = depth_errors(flat[1], flat[2])
-    return records, stats
-
-
-def fuse_dataset(src: str | Path, out: str | Path, cfg: FusionConfig | None = None) -> dict:
-    """Fuse every scene of the frame-format dataset ``src`` into a new dataset ``out``.
-
-    Each scene's views' ``depth_raw`` are fused with their ``camera.json`` poses; each frame of
-    ``out`` has the source's rgb, depth_raw, camera (depth_scale 0.0001 m when every depth fits,
-    else the source's; ``sensor`` notes the fusion), ``depth_gt`` = the fused re-projection,
-    ``confidence`` = its observation weight, the source's other optional images, and
-    ``depth_true`` = the source's ``depth_true`` or, failing that, its non-empty ``depth_gt``
-    (the truth of synthetic "real-like" captures). ``scenes/<scene>/fused.ply`` holds the
-    mesh; ``scene.json`` is copied. The dataset keeps the source's domain.
-
-    Resumes: a scene whose frames are all in ``out``'s manifest is skipped. A scene whose
-    fusion fails is reported on stderr, listed under ``failed`` and skipped (a rerun retries).
-
-    Returns:
-        Summary: ``scenes``, ``fused``, ``skipped``, ``failed`` (scene, error), ``frames_written``
-        and ``per_scene`` statistics of the scenes fused now: views, triangles, seconds, and,
-        where there is a truth, ``fused_vs_true`` and ``raw_vs_true`` (:func:`depth_errors`).
-
-    Raises:
-        FrameError: ``src`` is not a readable dataset, or ``out`` is ``src``.
-    """
-    src, out = Path(src), Path(out)
-    cfg = cfg or FusionConfig()
-    meta = read_dataset_meta(src)
-    records = read_manifest(src)
-    if out.resolve() == src.resolve():
-        raise FrameError(out, "the output dataset must not be the source dataset")
-    scenes: dict[str, list[FrameRecord]] = {}
-    for rec in records:
-        scenes.setdefault(rec.scene, []).append(rec)
-    writer = DatasetWriter(
-        out,
-        name=f"{meta['name']}-fused",
-        domain=meta["domain"],
-        generator={
-            "fused_from": str(src),
-            "source_generator": meta.get("generator", {}),
-            "fusion": to_dict(cfg),
-        },
-        licence=meta.get("licence", "unspecified"),
-    )
-    summary: dict[str, Any] = {
-        "source": str(src),
-        "out": str(out),
-        "scenes": len(scenes),
-        "fused": 0,
-        "skipped": 0,
-        "failed": [],
-        "frames_written": 0,
-        "per_scene": {},
-    }
-    for scene, recs in scenes.items():
-        if all(writer.has(r.id) for r in recs):
-            summary["skipped"] += 1
-            continue
-        try:
-            new, stats = _fuse_scene(src, out, scene, recs, cfg)
-        except (FrameError, FusionError, RuntimeError, ValueError, MemoryError) as err:
-            print(f"realdata fuse: scene {scene} failed and was skipped: {err}", file=sys.stderr)
-            summary["failed"].append({"scene": scene, "error": str(err)})
-            continue
-        writer.add(new)
-        summary["fused"] += 1
-        summary["frames_written"] += len(new)
-        summary["per_scene"][scene] = stats
-    return summary
-
-
-# ----------------------------------------------------------------------------- command line
-
-
-def cmd_fuse(args: argparse.Namespace) -> int:
-    """``realdata fuse``: print the summary JSON; 1 if a scene failed, 2 on a bad input."""
-    try:
-        cfg = load_config(FusionConfig, args.config, args.set)
-        summary = fuse_dataset(args.src, args.out, cfg)
-    except (FrameError, ConfigError) as err:
-        print(f"realdata fuse: {err}", file=sys.stderr)
-        return 2
-    print(json.dumps(summary, indent=1))
-    if summary["failed"]:
-        print(
-            f"realdata fuse: {len(summary['failed'])} scene(s) failed and were skipped; "
-            "a rerun retries them",
-            file=sys.stderr,
-        )
-        return 1
-    return 0
-
-
-def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``fuse SRC --out DST [--config YAML] [--set key=value ...]`` to ``sub``."""
-    p = sub.add_parser(
-        "fuse", help="TSDF-fuse each scene's views into a new dataset whose depth_gt is fused"
-    )
-    p.add_argument("src", type=Path, help="source dataset root (multi-view scenes)")
-    p.add_argument("--out", type=Path, required=True, help="new dataset root (resumes)")
-    p.add_argument("--config", type=Path, default=None, help="YAML preset of FusionConfig")
-    p.add_argument(
-        "--set",
-        nargs="*",
-        default=[],
-        metavar="KEY=VALUE",
-        help="config overrides, e.g. voxel_m=0.002",
-    )
-    p.set_defaults(func=cmd_fuse)
-    return p
