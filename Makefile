@@ -11,7 +11,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 # PyTorch build: by default the CPU wheel that lies on the development machine's disk (about
 # 1 GB installed, where the CUDA build takes 5.5 GB with its CUDA libraries; CI machines
 # have run out of disk on it). On a GPU machine: `make setup TORCH=torch==2.14.1` (CUDA 13).
-# torchvision is not needed (model/backbones.py).
+# torchvision is not needed (model/network/backbones.py).
 TORCH ?= torch==2.13.0
 
 .PHONY: setup demo test lint clean-demo

@@ -9,7 +9,6 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from model.backbones import ResNet
 from model.network import (
     ENCODERS,
     MA_KARAMAN,
@@ -19,6 +18,7 @@ from model.network import (
     ModelConfig,
     count_parameters,
 )
+from model.network.backbones import ResNet
 
 
 def _inputs(b=2, h=48, w=64, seed=0):

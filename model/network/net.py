@@ -1,0 +1,162 @@
+""":class:`DepthCompletionNet`: inputs, encoder, decoder, residual output and heads."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from model.network.config import RGB_MEAN, RGB_STD, SOFTPLUS_BETA, ModelConfig
+from model.network.decoder import DecoderLevel
+from model.network.encoders import ENCODERS, INPUT_CHANNELS, EncoderInfo
+
+
+@dataclass
+class NetOutput:
+    """Everything a forward pass predicts.
+
+    ``depth`` (B, 1, H, W) metres; ``early``: depth at strides 16, 8, 4, 2, each (B, 1,
+    ceil(H/s), ceil(W/s)) metres (empty without early feedback); ``rgb`` (B, 3, H, W) in
+    [0, 1] or None.
+    """
+
+    depth: torch.Tensor
+    early: list[torch.Tensor] = field(default_factory=list)
+    rgb: torch.Tensor | None = None
+
+
+def _zero_head(cin: int, cout: int) -> nn.Conv2d:
+    head = nn.Conv2d(cin, cout, 3, padding=1)
+    nn.init.zeros_(head.weight)
+    nn.init.zeros_(head.bias)
+    return head
+
+
+class DepthCompletionNet(nn.Module):
+    """RGB-guided depth completion built from a :class:`ModelConfig`.
+
+    forward(rgb, depth_fill, mask, all_outputs=False):
+        rgb: (B, 3, H, W) float in [0, 1].
+        depth_fill: (B, 1, H, W) float metres, the input depth (filled as ``cfg.fill``; 0 where
+            unknown).
+        mask: (B, 1, H, W) float, 1 where the measured depth was valid.
+    Returns the depth (B, 1, H, W) metres, never negative, or a :class:`NetOutput` with
+    ``all_outputs``. Any H, W (padded to the encoder's stride 32 internally).
+    """
+
+    stride = 32
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = ENCODERS[cfg.encoder](tuple(cfg.inputs), cfg.encoder_weights, cfg.width)
+        info: EncoderInfo = self.encoder.info
+        self.in_channels = sum(INPUT_CHANNELS[i] for i in cfg.inputs)
+        cin = info.bottom_channels
+        levels, early = [], []
+        for k, cout in zip(range(4, -1, -1), cfg.decoder_widths(), strict=True):
+            levels.append(DecoderLevel(cfg.upsampling, cin, info.skip_channels[k], cout, cfg.unet))
+            if cfg.early_feedback and k > 0:
+                early.append(_zero_head(cout, 1))
+            cin = cout
+        self.levels = nn.ModuleList(levels)
+        self.early_heads = nn.ModuleList(early)
+        self.head = _zero_head(cin, 1)
+        if not cfg.residual and not cfg.depth_centre:
+            with torch.no_grad():
+                self.head.bias.fill_(cfg.init_depth_m / cfg.depth_unit_m)
+                for head in self.early_heads:
+                    head.bias.fill_(cfg.init_depth_m / cfg.depth_unit_m)
+        self.rgb_head = nn.Conv2d(cin, 3, 3, padding=1) if cfg.rgb_head else None
+        self.register_buffer("rgb_mean", torch.tensor(RGB_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("rgb_std", torch.tensor(RGB_STD).view(1, 3, 1, 1), persistent=False)
+        if cfg.norm == "group":
+            batch_to_group_norm(self)
+
+    def _depth(self, raw: torch.Tensor, base: torch.Tensor | None) -> torch.Tensor:
+        out = raw * self.cfg.depth_unit_m
+        if base is not None:
+            out = base + out
+        return F.softplus(out, beta=SOFTPLUS_BETA, threshold=20.0)
+
+    def input_tensor(
+        self, rgb: torch.Tensor, depth_fill: torch.Tensor, mask: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The encoder's input (B, C, H, W), channels ``cfg.inputs`` in order (RGB normalised
+        with ImageNet statistics, depth centred and in ``depth_unit_m``), and the per-sample
+        centre (B, 1, 1, 1) metres (None without ``depth_centre``)."""
+        cfg = self.cfg
+        centre = None
+        depth_in = depth_fill / cfg.depth_unit_m
+        if cfg.depth_centre:
+            known = (depth_fill > 0).to(depth_fill.dtype)
+            count = known.sum(dim=(2, 3), keepdim=True).clamp(min=1.0)
+            centre = (depth_fill * known).sum(dim=(2, 3), keepdim=True) / count
+            depth_in = (depth_fill - centre) / cfg.depth_unit_m * known
+        named = {"rgb": (rgb - self.rgb_mean) / self.rgb_std, "depth": depth_in, "mask": mask}
+        return torch.cat([named[i] for i in cfg.inputs], dim=1), centre
+
+    def forward(
+        self,
+        rgb: torch.Tensor,
+        depth_fill: torch.Tensor,
+        mask: torch.Tensor,
+        all_outputs: bool = False,
+    ) -> torch.Tensor | NetOutput:
+        if rgb.ndim != 4 or rgb.shape[1] != 3:
+            raise ValueError(f"rgb must be (B, 3, H, W), got {tuple(rgb.shape)}")
+        if depth_fill.shape != (rgb.shape[0], 1, *rgb.shape[2:]) or mask.shape != depth_fill.shape:
+            raise ValueError(
+                f"depth_fill and mask must be (B, 1, H, W) like rgb, got "
+                f"{tuple(depth_fill.shape)} and {tuple(mask.shape)}"
+            )
+        cfg = self.cfg
+        h, w = rgb.shape[2:]
+        x, centre = self.input_tensor(rgb, depth_fill, mask)
+        ph, pw = (-h) % self.stride, (-w) % self.stride
+        fill = depth_fill
+        if ph or pw:
+            x = F.pad(x, (0, pw, 0, ph), mode="replicate")
+            fill = F.pad(depth_fill, (0, pw, 0, ph), mode="replicate")
+        enc = self.encoder(x, with_indices=cfg.upsampling == "unpool")
+        y = enc.bottom
+        early = []
+        heads = iter(self.early_heads)
+        for k, level in zip(range(4, -1, -1), self.levels, strict=True):
+            y = level(y, enc.skips[k], enc.indices[k])
+            if cfg.early_feedback and k > 0 and all_outputs:
+                s = 2**k
+                base = F.avg_pool2d(fill, s) if cfg.residual else centre
+                d = self._depth(next(heads)(y), base)
+                early.append(d[:, :, : math.ceil(h / s), : math.ceil(w / s)])
+        depth = self._depth(self.head(y)[:, :, :h, :w], depth_fill if cfg.residual else centre)
+        if not all_outputs:
+            return depth
+        rgb_out = None
+        if self.rgb_head is not None:
+            rgb_out = torch.sigmoid(self.rgb_head(y)[:, :, :h, :w])
+        return NetOutput(depth, early, rgb_out)
+
+
+def batch_to_group_norm(module: nn.Module) -> nn.Module:
+    """Replace every BatchNorm2d of ``module`` in place by a GroupNorm over up to 32 groups,
+    keeping its affine weight and bias (e.g. from pretrained weights)."""
+    for name, child in module.named_children():
+        if isinstance(child, nn.BatchNorm2d):
+            c = child.num_features
+            gn = nn.GroupNorm(math.gcd(32, c), c, eps=child.eps)
+            with torch.no_grad():
+                gn.weight.copy_(child.weight)
+                gn.bias.copy_(child.bias)
+            setattr(module, name, gn)
+        else:
+            batch_to_group_norm(child)
+    return module
+
+
+def count_parameters(net: nn.Module) -> int:
+    """Number of trainable parameters."""
+    return sum(p.numel() for p in net.parameters() if p.requires_grad)
