@@ -19,11 +19,13 @@ Run folder::
 
 Under ``torchrun`` (one rank or more) the model is wrapped in DistributedDataParallel (NCCL
 on GPUs, gloo on CPU); each rank takes its slice of the global batch; rank 0 alone writes.
+
+Its configs are in :mod:`model.train_config` and its logs are read by :mod:`model.run_log`;
+both are re-exported here.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -40,7 +42,6 @@ from model.checkpoint import (
     save_checkpoint,
 )
 from model.data import (
-    DataConfig,
     MixedBatchSampler,
     MixedDataset,
     SourceConfig,
@@ -54,170 +55,36 @@ from model.distributed import (
     mean_over_ranks,
 )
 from model.hooks import Hook, StepFunction, TensorBoard, default_hooks, fill_warnings
-from model.losses import LossConfig, completion_loss
-from model.network import DepthCompletionNet, ModelConfig
+from model.losses import completion_loss
+from model.network import DepthCompletionNet
+from model.run_log import read_log, truncate_jsonl
+from model.train_config import (
+    OPTIMIZERS,
+    SCHEDULES,
+    SCORE_REGIONS,
+    EvalConfig,
+    OptimConfig,
+    TrainConfig,
+    lr_factor,
+    make_optimizer,
+    schedule_position,
+)
 from realdata import __version__
 from realdata.config import to_dict, write_resolved
 
-OPTIMIZERS = ("adamw", "sgd")
-SCHEDULES = ("cosine", "step", "constant", "restarts")
-SCORE_REGIONS = ("holes", "parts_holes", "parts", "all", "valid_input")
-
-
-@dataclass(frozen=True)
-class OptimConfig:
-    """Optimiser and schedule."""
-
-    optimizer: str = "adamw"
-    """``adamw`` or ``sgd`` (with momentum, as Ma & Karaman)."""
-    steps: int = 500
-    """Number of optimisation steps."""
-    batch_size: int = 8
-    """Frames per step, over all ranks together (the global batch)."""
-    lr: float = 1e-3
-    """Peak learning rate."""
-    momentum: float = 0.9
-    """SGD momentum."""
-    weight_decay: float = 1e-4
-    """Weight decay (decoupled for AdamW, L2 for SGD)."""
-    schedule: str = "cosine"
-    """``cosine`` (to 0 at ``steps``), ``step`` (x ``step_gamma`` every ``step_every``),
-    ``constant``, or ``restarts`` (cosine cycles ending at each step of ``restart_at`` and at
-    ``steps``, warm restarts after Loshchilov & Hutter: every cycle's end is a fully decayed
-    checkpoint, as for anytime learning curves); all after ``warmup_steps`` of linear warm-up."""
-    restart_at: tuple[int, ...] = ()
-    """``restarts`` schedule: the steps, increasing and below ``steps``, where a cycle ends."""
-    warmup_steps: int = 20
-    """Linear warm-up steps."""
-    step_every: int = 100
-    """``step`` schedule: steps between decays."""
-    step_gamma: float = 0.2
-    """``step`` schedule: factor of each decay (Ma & Karaman: 0.2 every 5 epochs)."""
-    grad_clip: float = 1.0
-    """Gradient norm clip (0 = off)."""
-    amp: bool = True
-    """Mixed precision (float16 autocast + gradient scaling) on CUDA; ignored on the CPU."""
-    time_budget_s: float = 0.0
-    """Train for this many seconds of training time (steps, loader waits included;
-    evaluation, checkpoints and hooks not) instead of a step count (0 = off): the schedule
-    after warm-up follows the fraction of the budget spent, as if ``steps`` were spread evenly
-    over it (``restart_at`` on the same scale), and the run stops at the first step past the
-    budget, or at ``steps``. For learning curves at fixed minutes on machines whose speed
-    varies; a resumed run continues from the training time it had, but is not bit-exact."""
-
-    def __post_init__(self):
-        if self.optimizer not in OPTIMIZERS:
-            raise ValueError(f"unknown optimizer {self.optimizer!r} (known: {OPTIMIZERS})")
-        if self.schedule not in SCHEDULES:
-            raise ValueError(f"unknown schedule {self.schedule!r} (known: {SCHEDULES})")
-        if self.steps < 1 or self.batch_size < 1 or self.lr <= 0:
-            raise ValueError("optim.steps, optim.batch_size and optim.lr must be positive")
-        if not (self.time_budget_s >= 0 and math.isfinite(self.time_budget_s)):
-            raise ValueError(f"optim.time_budget_s must be >= 0 seconds, got {self.time_budget_s}")
-        ends = list(self.restart_at)
-        if ends and self.schedule != "restarts":
-            raise ValueError("optim.restart_at is set but optim.schedule is not 'restarts'")
-        if ends != sorted(set(ends)) or any(not self.warmup_steps < e < self.steps for e in ends):
-            raise ValueError(
-                f"optim.restart_at must be increasing steps between warmup_steps "
-                f"({self.warmup_steps}) and steps ({self.steps}), got {self.restart_at}"
-            )
-
-
-@dataclass(frozen=True)
-class EvalConfig:
-    """Validation during training, best checkpoint and early stopping."""
-
-    every: int = 0
-    """Steps between evaluations on the val split (0 = only at the end)."""
-    max_frames: int = 32
-    """Val frames per evaluation (the first ones of each domain, in a fixed order); 0 = all."""
-    region: str = "holes"
-    """Region whose pooled MAE is the score (the best checkpoint's): ``holes``, ``parts_holes``
-    (needs instance passes), ``parts``, ``all`` or ``valid_input``. On ``all`` a network that
-    leaves the input as it is scores nearly as well as one that fills holes right."""
-    patience: int = 0
-    """Stop after this many evaluations without a better score (0 = never stop early)."""
-
-    def __post_init__(self) -> None:
-        if self.region not in SCORE_REGIONS:
-            raise ValueError(f"eval.region {self.region!r} is not one of {SCORE_REGIONS}")
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """A training run."""
-
-    model: ModelConfig = field(default_factory=ModelConfig)
-    optim: OptimConfig = field(default_factory=OptimConfig)
-    loss: LossConfig = field(default_factory=LossConfig)
-    data: DataConfig = field(default_factory=DataConfig)
-    eval: EvalConfig = field(default_factory=EvalConfig)
-    seed: int = 0
-    """Seed of initialisation and batch order."""
-    log_every: int = 10
-    """Steps between progress lines (the log file gets every step)."""
-    checkpoint_every: int = 100
-    """Steps between ``last.pt`` checkpoints (a final one is always written)."""
-    keep_every: int = 0
-    """Steps between kept ``step_N.pt`` checkpoints (0 = none)."""
-    tensorboard: bool = True
-    """Write TensorBoard scalars and, at each evaluation, an image grid."""
-    threads: int = 0
-    """torch intra-op threads of the training process (0 = torch's default, one per core).
-    With loader workers on a small machine, leave them a core: 2 threads next to a busy
-    worker on 2 cores made a step 7x slower."""
-
-    def __post_init__(self) -> None:
-        m, w = self.model, self.loss
-        if m.early_feedback != (w.w_early > 0):
-            raise ValueError(
-                "model.early_feedback builds depth heads at strides 16-2 that only the early-"
-                "feedback loss trains: set loss.w_early > 0 with it (the paper's full model: "
-                "0.5), or model.early_feedback: false"
-                if m.early_feedback
-                else "loss.w_early > 0 needs model.early_feedback: true (no early outputs)"
-            )
-        if m.rgb_head != (w.w_rgb > 0):
-            raise ValueError(
-                "model.rgb_head builds an RGB head that only the RGB loss trains: set "
-                "loss.w_rgb > 0 with it, or model.rgb_head: false"
-                if m.rgb_head
-                else "loss.w_rgb > 0 needs model.rgb_head: true (no RGB output)"
-            )
-        if self.threads < 0:
-            raise ValueError(f"threads must be >= 0, got {self.threads}")
-
-
-def _lr_factor(step: float, cfg: OptimConfig) -> float:
-    if step < cfg.warmup_steps:
-        return (step + 1) / cfg.warmup_steps
-    if cfg.schedule == "constant":
-        return 1.0
-    if cfg.schedule == "step":
-        return cfg.step_gamma ** ((step - cfg.warmup_steps) // max(1, cfg.step_every))
-    start, end = cfg.warmup_steps, cfg.steps
-    if cfg.schedule == "restarts":
-        # the cycle holding step: [previous end, next end); the first starts after warm-up
-        for e in (*cfg.restart_at, cfg.steps):
-            if step < e:
-                end = e
-                break
-            start = e
-    t = (step - start) / max(1, end - start)
-    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, t)))
-
-
-def _schedule_position(step: int, seconds: float, cfg: OptimConfig) -> float:
-    """Where the schedule is: ``step``, or with a time budget, after warm-up, the fraction of
-    the budget spent mapped onto the steps after warm-up."""
-    if cfg.time_budget_s <= 0 or step < cfg.warmup_steps:
-        return step
-    frac = min(1.0, seconds / cfg.time_budget_s)
-    return cfg.warmup_steps + frac * max(0, cfg.steps - cfg.warmup_steps)
-
-
-# ----------------------------------------------------------------------------- the loop
+__all__ = [
+    "OPTIMIZERS",
+    "SCHEDULES",
+    "SCORE_REGIONS",
+    "EvalConfig",
+    "OptimConfig",
+    "TrainConfig",
+    "TrainState",
+    "Trainer",
+    "make_optimizer",
+    "read_log",
+    "train",
+]
 
 
 @dataclass
@@ -266,7 +133,7 @@ class Trainer:
             net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
         self.net = net
         self.opt = make_optimizer(cfg.optim, net)
-        self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, lambda s: _lr_factor(s, cfg.optim))
+        self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, lambda s: lr_factor(s, cfg.optim))
         self.use_amp = cfg.optim.amp and dev.type == "cuda"
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.use_amp)
         self.state = TrainState(cfg, out, net)
@@ -329,9 +196,9 @@ class Trainer:
         """One optimiser step on ``batch``; updates the state (loss averaged over ranks)."""
         cfg, s, opt = self.cfg, self.state, self.opt
         if self.timed:  # the schedule follows the training time spent
-            pos = _schedule_position(s.step, s.train_seconds, cfg.optim)
+            pos = schedule_position(s.step, s.train_seconds, cfg.optim)
             for g in opt.param_groups:
-                g["lr"] = cfg.optim.lr * _lr_factor(pos, cfg.optim)
+                g["lr"] = cfg.optim.lr * lr_factor(pos, cfg.optim)
         batch = {k: v.to(self.dev, non_blocking=True) for k, v in batch.items()}
         with torch.autocast(self.dev.type, dtype=torch.float16, enabled=self.use_amp):
             outp = self.model(batch["rgb"], batch["fill"], batch["mask"], all_outputs=True)
@@ -415,8 +282,8 @@ def train(
         tr.resume(ckpt)
         if d.main:
             print(f"resuming {ckpt_path} at step {state.step}", file=sys.stderr)
-            _truncate_jsonl(out / "log.jsonl", state.step)
-            _truncate_jsonl(out / "eval.jsonl", state.step)
+            truncate_jsonl(out / "log.jsonl", state.step)
+            truncate_jsonl(out / "eval.jsonl", state.step)
     tr.start()
     stop = cfg.optim.steps if max_steps is None else min(max_steps, cfg.optim.steps)
     sampler = MixedBatchSampler(
@@ -481,37 +348,3 @@ def train(
         "early_stopped": state.stop,
         "skipped_frames": len(train_set.skipped) + (len(ev.skipped) if ev else 0),
     }
-
-
-def make_optimizer(cfg: OptimConfig, net: torch.nn.Module) -> torch.optim.Optimizer:
-    """The configured optimiser over ``net``'s parameters."""
-    if cfg.optimizer == "sgd":
-        return torch.optim.SGD(
-            net.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay
-        )
-    return torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-
-
-def _truncate_jsonl(path: Path, step: int) -> None:
-    """Drop lines past ``step`` (written after the checkpoint a resume starts from)."""
-    if not path.exists():
-        return
-    keep = [ln for ln in path.read_text().splitlines() if ln and json.loads(ln)["step"] <= step]
-    path.write_text("".join(ln + "\n" for ln in keep))
-
-
-def read_log(run: str | Path, name: str = "log.jsonl") -> list[dict]:
-    """The per-step log of a run: ``[{step, loss, lr, loss_<term>...}, ...]`` (or eval.jsonl);
-    a figure stored as null (no pixels of its region, say) reads back as NaN."""
-    path = Path(run) / name
-    return [_nan_for_null(json.loads(ln)) for ln in path.read_text().splitlines() if ln]
-
-
-def _nan_for_null(obj):
-    if obj is None:
-        return math.nan
-    if isinstance(obj, dict):
-        return {k: _nan_for_null(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_nan_for_null(v) for v in obj]
-    return obj
