@@ -39,7 +39,7 @@ import yaml
 
 from realdata.camera import Intrinsics
 from realdata.frames import FrameError
-from realdata.importers import RawView, check_depth_units, read_rgb
+from realdata.importers.readers import RawView, check_depth_units, read_rgb
 
 ENCODINGS = ("linear", "sun")
 SPEC_KEYS = {
