@@ -27,6 +27,7 @@ import yaml
 
 from realdata.camera import Intrinsics
 from realdata.config import ConfigError, from_dict
+from synth import d415
 from synth.scenes import SensorSpec
 
 
@@ -87,15 +88,15 @@ class StereoCameraModel:
     """An active-IR stereo depth camera (see the module docstring for frames and sources)."""
 
     name: str = "d415"
-    ir_width: int = 1280
+    ir_width: int = d415.IR_SIZE_PX[0]
     """Native IR image width, pixels."""
-    ir_height: int = 720
+    ir_height: int = d415.IR_SIZE_PX[1]
     """Native IR image height, pixels."""
-    ir_hfov_deg: float = 71.57
+    ir_hfov_deg: float = d415.IR_HFOV_DEG
     """Horizontal field of view of the IR imagers, degrees (square pixels, centred axis)."""
-    baseline_m: float = 0.05478
+    baseline_m: float = d415.BASELINE_M
     """Distance from the left to the right IR imager, metres (right at +x)."""
-    projector_m: tuple[float, float, float] = (0.029, 0.0, 0.0)
+    projector_m: tuple[float, float, float] = d415.PROJECTOR_IN_IR_LEFT_M
     """Dot projector position in the left IR frame, metres."""
     projector_hfov_deg: float = 67.0
     """Projector horizontal field of view, degrees."""
@@ -104,7 +105,7 @@ class StereoCameraModel:
     projector_power: float = 1.0
     """Projector irradiance at 1 m on the dots' centres, in the renderer's radiometric units
     (only its ratio to the ambient IR matters under auto exposure)."""
-    rgb_m: tuple[float, float, float] = (-0.01506, 0.0, 0.0)
+    rgb_m: tuple[float, float, float] = d415.RGB_IN_IR_LEFT_M
     """Colour camera position in the left IR frame, metres (same orientation)."""
     min_depth_m: float = 0.3
     """Nearest reported depth, metres."""

@@ -18,6 +18,7 @@ import numpy as np
 
 from realdata.camera import Intrinsics
 from realdata.config import from_dict
+from synth import d415
 
 Matrix4 = tuple[tuple[float, ...], ...]
 
@@ -220,9 +221,9 @@ class SensorSpec:
     """
 
     model: str = "d415"
-    baseline_m: float = 0.05478
-    projector_offset_m: tuple[float, float, float] = (0.04406, 0.0, 0.0)
-    ir_left_offset_m: tuple[float, float, float] = (0.01506, 0.0, 0.0)
+    baseline_m: float = d415.BASELINE_M
+    projector_offset_m: tuple[float, float, float] = d415.PROJECTOR_IN_RGB_M
+    ir_left_offset_m: tuple[float, float, float] = d415.IR_LEFT_IN_RGB_M
 
     def T_cam_ir(self, side: str) -> np.ndarray:
         """(4, 4) pose of the ``left`` or ``right`` IR imager in the RGB camera frame."""

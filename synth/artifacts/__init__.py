@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from realdata.camera import Intrinsics
+from synth import d415
 
 
 @dataclass(frozen=True)
@@ -58,4 +59,4 @@ class SensorView:
     baseline_m: float
     projector_m: tuple[float, float, float]
     lights_m: tuple[tuple[float, float, float], ...]
-    ir_left_m: tuple[float, float, float] = (0.01506, 0.0, 0.0)
+    ir_left_m: tuple[float, float, float] = d415.IR_LEFT_IN_RGB_M
