@@ -29,7 +29,6 @@ from realdata.frames import (  # noqa: E402
     SYNTHETIC_DEPTH_SCALE,
     DatasetWriter,
     quantize_depth,
-    write_frame_files,
 )
 from realdata.nyuv2 import rescale_depth  # noqa: E402
 from realdata.sparsify import SparsifyConfig, sparsify  # noqa: E402
@@ -80,8 +79,7 @@ def main() -> int:
         intr = Intrinsics(
             fx=f, fy=519.0 * h / src_h, cx=(w - 1) / 2, cy=(h - 1) / 2, width=w, height=h
         )
-        rec = write_frame_files(
-            args.out,
+        writer.add_view(
             scene=name,
             view="view_00",
             split="train" if k < 4 else "val",
@@ -91,7 +89,6 @@ def main() -> int:
             depth_gt=gt,
             camera=CameraInfo(intr, np.eye(4), SYNTHETIC_DEPTH_SCALE),
         )
-        writer.add([rec])
         print(f"{name}: holes {(raw == 0).mean():.3f} of the frame", file=sys.stderr)
     return 0
 

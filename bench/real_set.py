@@ -43,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.real_stereo import D415_BASELINE_M, d415_figures  # noqa: E402
 from realdata.camera import CameraInfo, Intrinsics  # noqa: E402
-from realdata.frames import DatasetWriter, iter_frames, read_manifest, write_frame_files  # noqa: E402
+from realdata.frames import DatasetWriter, iter_frames, read_manifest  # noqa: E402
 from realdata.fusion import FusionConfig, fuse_dataset  # noqa: E402
 from realdata.hole_transfer import HoleMask, hole_mask, write_transfer_dataset  # noqa: E402
 from realdata.importers import import_capture_layout  # noqa: E402
@@ -252,12 +252,11 @@ def write_d415_stereo(samples: Path, out: Path) -> dict:
         licence="CC BY-NC 4.0 (d3roma)",
     )  # fmt: skip
     if not writer.has("d415/0000"):
-        rec = write_frame_files(
-            out, scene="d415", view="0000", split="val", domain="real",
+        writer.add_view(
+            scene="d415", view="0000", split="val",
             rgb=np.repeat(ir8[..., None], 3, axis=2), depth_raw=cam_m, depth_gt=ref,
             camera=camera,
         )  # fmt: skip
-        writer.add([rec])
     return {
         "offset_px": round(offset, 4),
         "fill_camera": round(float((cam_m > 0).mean()), 4),

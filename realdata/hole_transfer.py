@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from realdata.camera import CameraInfo
-from realdata.frames import DatasetWriter, Frame, write_frame_files
+from realdata.frames import DatasetWriter, Frame
 
 
 @dataclass(frozen=True)
@@ -133,19 +133,14 @@ def write_transfer_dataset(
                     "truth": "the sensor's own depth under transferred holes",
                 },
             )
-            writer.add(
-                [
-                    write_frame_files(
-                        out,
-                        scene=scene,
-                        view=f"holes_{mask.name}",
-                        split="val",
-                        domain="real",
-                        rgb=frame.rgb,
-                        depth_raw=raw,
-                        depth_gt=np.where(valid, frame.depth_raw, 0.0).astype(np.float32),
-                        camera=camera,
-                    )
-                ]
+            writer.add_view(
+                scene=scene,
+                view=f"holes_{mask.name}",
+                split="val",
+                domain="real",
+                rgb=frame.rgb,
+                depth_raw=raw,
+                depth_gt=np.where(valid, frame.depth_raw, 0.0).astype(np.float32),
+                camera=camera,
             )
     return report

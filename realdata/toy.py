@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from realdata.camera import CameraInfo, Intrinsics, look_at
-from realdata.frames import SYNTHETIC_DEPTH_SCALE, DatasetWriter, quantize_depth, write_frame_files
+from realdata.frames import SYNTHETIC_DEPTH_SCALE, DatasetWriter, quantize_depth
 
 
 def toy_view(rng: np.random.Generator, w: int, h: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -59,22 +59,16 @@ def make_toy_dataset(
     writer = DatasetWriter(root, name="toy", domain="synthetic", generator={"test": True})
     intr = Intrinsics(fx=w * 0.9, fy=w * 0.9, cx=(w - 1) / 2, cy=(h - 1) / 2, width=w, height=h)
     for s in range(scenes):
-        records = []
         for v in range(views):
             rgb, gt, raw = toy_view(rng, w, h)
             cam = CameraInfo(intr, look_at([0.5, 0.1 * v, 1.0], [0, 0, 0]), SYNTHETIC_DEPTH_SCALE)
-            records.append(
-                write_frame_files(
-                    root,
-                    scene=f"scene_{s:03d}",
-                    view=f"view_{v:02d}",
-                    split="val" if s % val_every == val_every - 1 else "train",
-                    domain="synthetic",
-                    rgb=rgb,
-                    depth_raw=raw,
-                    depth_gt=gt,
-                    camera=cam,
-                )
+            writer.add_view(
+                scene=f"scene_{s:03d}",
+                view=f"view_{v:02d}",
+                split="val" if s % val_every == val_every - 1 else "train",
+                rgb=rgb,
+                depth_raw=raw,
+                depth_gt=gt,
+                camera=cam,
             )
-        writer.add(records)
     return root

@@ -22,7 +22,6 @@ from realdata.frames import (
     FrameError,
     read_dataset_meta,
     read_manifest,
-    write_frame_files,
 )
 from synth.artifacts.parametric import ParametricConfig, degrade
 from synth.tune import TuneConfig, iter_target
@@ -74,21 +73,16 @@ def degrade_dataset(
             dst = out / "scenes" / rec.scene / "scene.json"
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(scene_json, dst)
-        writer.add(
-            [
-                write_frame_files(
-                    out,
-                    scene=rec.scene,
-                    view=rec.view,
-                    split=rec.split,
-                    domain=rec.domain,
-                    rgb=f.rgb,
-                    depth_raw=depth_raw,
-                    depth_gt=f.depth_gt,
-                    camera=camera,
-                    extras=dict(f.extras),
-                )
-            ]
+        writer.add_view(
+            scene=rec.scene,
+            view=rec.view,
+            split=rec.split,
+            domain=rec.domain,
+            rgb=f.rgb,
+            depth_raw=depth_raw,
+            depth_gt=f.depth_gt,
+            camera=camera,
+            extras=dict(f.extras),
         )
         written += 1
     return written

@@ -129,6 +129,7 @@ class DatasetWriter:
     ) -> None:
         if domain not in DOMAINS:
             raise ValueError(f"domain {domain!r} is not one of {DOMAINS}")
+        self.domain = domain
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self.manifest = self.root / "frames.jsonl"
@@ -163,6 +164,39 @@ class DatasetWriter:
     def has(self, frame_id: str) -> bool:
         """Whether a complete frame with this id is already in the manifest."""
         return frame_id in self._ids
+
+    def add_view(
+        self,
+        *,
+        scene: str,
+        view: str,
+        split: str,
+        rgb: np.ndarray,
+        depth_raw: np.ndarray,
+        depth_gt: np.ndarray,
+        camera: CameraInfo,
+        extras: dict[str, np.ndarray] | None = None,
+        domain: str | None = None,
+    ) -> FrameRecord:
+        """Write one frame's files (:func:`write_frame_files`: units check, atomic writes) and
+        append it to the manifest; ``domain`` defaults to the dataset's. Returns its record.
+
+        The one call a producer running in this process needs; producers that write files in
+        worker processes call :func:`write_frame_files` there and :meth:`add` here."""
+        rec = write_frame_files(
+            self.root,
+            scene=scene,
+            view=view,
+            split=split,
+            domain=domain or self.domain,
+            rgb=rgb,
+            depth_raw=depth_raw,
+            depth_gt=depth_gt,
+            camera=camera,
+            extras=extras,
+        )
+        self.add([rec])
+        return rec
 
     def add(self, records: Iterable[FrameRecord]) -> None:
         """Append complete frames to ``frames.jsonl`` (one write, flushed and synced)."""

@@ -13,7 +13,6 @@ from realdata.frames import (
     DatasetWriter,
     FrameError,
     atomic_write_json,
-    write_frame_files,
 )
 from realdata.importers.layouts import iter_bag, iter_capture, iter_cleargrasp, iter_realsense
 from realdata.importers.readers import LAYOUTS, RawView
@@ -58,21 +57,16 @@ def import_views(
         # Depth at the device's scale; a float source (EXR) at 0.1 mm.
         gt = v.depth_gt if v.depth_gt is not None else np.zeros_like(v.depth_raw)
         camera = cameras[v.scene, v.view]
-        writer.add(
-            [
-                write_frame_files(
-                    out,
-                    scene=v.scene,
-                    view=v.view,
-                    split=split_of[v.scene],
-                    domain="real",
-                    rgb=v.rgb,
-                    depth_raw=v.depth_raw,
-                    depth_gt=gt,
-                    camera=camera,
-                    extras=v.extras,
-                )
-            ]
+        writer.add_view(
+            scene=v.scene,
+            view=v.view,
+            split=split_of[v.scene],
+            domain="real",
+            rgb=v.rgb,
+            depth_raw=v.depth_raw,
+            depth_gt=gt,
+            camera=camera,
+            extras=v.extras,
         )
         n += 1
     return n

@@ -22,7 +22,6 @@ from realdata.frames import (
     quantize_depth,
     read_dataset_meta,
     read_manifest,
-    write_frame_files,
     write_scene_json,
 )
 from realdata.nyuv2.config import (
@@ -268,18 +267,15 @@ def import_nyuv2(src: str | Path, out: str | Path, cfg: NYUv2Config) -> int:
             write_scene_json(
                 out, s.scene, {"source": "NYU Depth v2", "scene": s.scene, "source_kind": kind}
             )
-        record = write_frame_files(
-            out,
+        writer.add_view(
             scene=s.scene,
             view=s.view,
             split=s.split,
-            domain=DOMAIN,
             rgb=s.rgb,
             depth_raw=s.depth_raw,
             depth_gt=s.depth_gt,
             camera=s.camera,
         )
-        writer.add([record])
         written += 1
     return written
 

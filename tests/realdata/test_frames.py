@@ -174,3 +174,21 @@ def test_writer_refuses_a_dataset_of_another_domain(tmp_path):
     DatasetWriter(tmp_path, name="t", domain="synthetic")
     with pytest.raises(FrameError, match="dataset.json: existing dataset has domain"):
         DatasetWriter(tmp_path, name="t", domain="real")
+
+
+def test_writer_add_view_writes_the_frame_and_its_record_or_nothing(tmp_path):
+    rng = np.random.default_rng(7)
+    rgb, gt_u, raw_u, _, _ = _frame_arrays(rng)
+    writer = DatasetWriter(tmp_path, name="t", domain="real")
+    rec = writer.add_view(scene="s0", view="v0", split="val", rgb=rgb, depth_raw=raw_u * 1e-4,
+                          depth_gt=gt_u * 1e-4, camera=_camera())  # fmt: skip
+    assert rec.domain == "real" and writer.has(rec.id)
+    assert [r.id for r in read_manifest(tmp_path)] == [rec.id]
+    frame = load_frame(tmp_path, rec)
+    np.testing.assert_array_equal(frame.rgb, rgb)
+    # millimetres passed as metres: refused by name, and the manifest is unchanged
+    with pytest.raises(FrameError, match="depth_raw"):
+        writer.add_view(scene="s1", view="v0", split="train", rgb=rgb,
+                        depth_raw=raw_u.astype(np.float32), depth_gt=gt_u * 1e-4,
+                        camera=_camera(1.0))  # fmt: skip
+    assert [r.id for r in read_manifest(tmp_path)] == [rec.id]
