@@ -16,6 +16,7 @@ Run folder::
     checkpoints/best.pt         the best validation score so far
     checkpoints/step_N.pt       every ``keep_every`` steps (0 = none)
     tensorboard/                scalars and image grids (RGB | input | prediction | truth | error)
+    nyuv2/nyuv2_<k>/            source k of kind nyuv2, imported into the frame format
 
 Under ``torchrun`` (one rank or more) the model is wrapped in DistributedDataParallel (NCCL
 on GPUs, gloo on CPU); each rank takes its slice of the global batch; rank 0 alone writes.
@@ -46,6 +47,7 @@ from model.data import (
     MixedDataset,
     SourceConfig,
     build_loader,
+    import_nyuv2_sources,
 )
 from model.distributed import (
     Dist,
@@ -252,7 +254,7 @@ def train(
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     d, dev = init_distributed(resolve_device(device))
-    sources = _sources(cfg, data)
+    sources = import_nyuv2_sources(_sources(cfg, data), out / "nyuv2", d.main, lambda: barrier(d))
     ckpt_path = out / "checkpoints" / "last.pt"
     ckpt = load_checkpoint(ckpt_path, dev) if ckpt_path.exists() else None
     if ckpt is not None and ckpt.get("train_config") != to_dict(cfg):

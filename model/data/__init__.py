@@ -35,7 +35,7 @@ collate), :mod:`~model.data.config`, :mod:`~model.data.augment`, :mod:`~model.da
 from model.data.augment import augment_sample
 from model.data.batches import MixedBatchSampler, build_loader, seed_worker
 from model.data.config import FRAME_KINDS, SPLIT_BY, AugmentConfig, DataConfig, SourceConfig
-from model.data.mixed import MixedDataset, NoFramesError, read_scene_objects
+from model.data.mixed import MixedDataset, NoFramesError, import_nyuv2_sources, read_scene_objects
 from model.data.samples import (
     FRAME_EXTRAS,
     FrameDataset,
@@ -48,6 +48,7 @@ from model.data.samples import (
 )
 
 __all__ = [
+    "import_nyuv2_sources",
     "AugmentConfig",
     "DataConfig",
     "FRAME_EXTRAS",

@@ -19,8 +19,9 @@ class SourceConfig:
     :func:`realdata.nyuv2.iter_nyuv2_samples` accepts it: the labeled .mat or a sparse-to-dense
     folder of .h5 files (``kind: nyuv2``)."""
     kind: str = "frames"
-    """``frames`` (a dataset on disk) or ``nyuv2`` (NYU Depth v2 imported on the fly, held in
-    memory; a broken source frame is an error, since the streaming reader cannot skip it)."""
+    """``frames`` (a dataset on disk) or ``nyuv2`` (NYU Depth v2, which ``model train``
+    imports into the frame format first, under ``<run>/nyuv2/``:
+    :func:`model.data.import_nyuv2_sources`)."""
     domain: str = ""
     """Label of this source's frames for sampling weights and per-domain metrics; ``""`` = the
     domain of each frame's record (``nyuv2`` for kind ``nyuv2``). Lets a fused synthetic set

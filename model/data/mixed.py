@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,7 +15,7 @@ import torch
 
 from model.data.augment import augment_sample
 from model.data.config import AugmentConfig, SourceConfig
-from model.data.samples import FRAME_EXTRAS, arrays_to_sample, frame_to_sample, refill
+from model.data.samples import FRAME_EXTRAS, frame_to_sample, refill
 from realdata.frames import (
     SPLITS,
     Frame,
@@ -24,8 +25,6 @@ from realdata.frames import (
     read_manifest,
     report_broken_frame,
 )
-from realdata.nyuv2 import DOMAIN as NYU_DOMAIN
-from realdata.nyuv2 import NYUv2Sample, iter_nyuv2_samples
 from realdata.splits import split_scenes
 
 
@@ -60,8 +59,7 @@ class _Entry:
     scene: str
     domain: str
     root: Path
-    record: FrameRecord | None = None
-    arrays: NYUv2Sample | None = None
+    record: FrameRecord
 
 
 class NoFramesError(ValueError):
@@ -88,8 +86,9 @@ class MixedDataset(torch.utils.data.Dataset):
         augment: transforms for ``(index, seed)`` keys; None = none (the seed is unused).
         cache: keep samples in memory; frames of ``kind: frames`` sources are then loaded here,
             and broken ones reported and skipped (listed in ``skipped``). Without it they are
-            loaded on access and a broken one raises its FrameError. ``kind: nyuv2`` frames
-            are always held in memory, as arrays (imported once, here).
+            loaded on access and a broken one raises its FrameError. A ``kind: nyuv2`` source
+            must be imported into the frame format first (:func:`import_nyuv2_sources`, which
+            the trainer calls): this dataset reads frame-format datasets only.
 
     Attributes:
         domains: the domain of each index.
@@ -124,10 +123,12 @@ class MixedDataset(torch.utils.data.Dataset):
         self._scales: list[tuple[int, float | None]] = []  # (width px, fx px) per loaded frame
         self._specs: dict[tuple[int, str], object] = {}
         for si, src in enumerate(self.sources):
-            if src.kind == "frames":
-                self._add_frames(si, src)
-            else:
-                self._add_nyuv2(si, src)
+            if src.kind != "frames":
+                raise ValueError(
+                    f"{src.path}: a {src.kind!r} source must be imported into the frame format "
+                    "first (model.data.import_nyuv2_sources; model train does it)"
+                )
+            self._add_frames(si, src)
         if not self._entries:
             names = ", ".join(s.path for s in self.sources)
             why = f" ({len(self.skipped)} skipped: {self.skipped[0][1]})" if self.skipped else ""
@@ -191,19 +192,6 @@ class MixedDataset(torch.utils.data.Dataset):
                     self._geometry[len(self._entries)] = self._frame_geometry(si, frame)
             self._entries.append(entry)
 
-    def _add_nyuv2(self, si: int, src: SourceConfig) -> None:
-        samples = list(iter_nyuv2_samples(src.path, src.nyuv2))
-        splits = self._splits(src, [(s.scene, s.split) for s in samples], Path(src.path))
-        kept = [s for s, sp in zip(samples, splits, strict=True) if self._keep(sp)]
-        for s in sorted(kept, key=lambda s: s.id):
-            entry = _Entry(si, s.id, s.scene, src.domain or NYU_DOMAIN, Path(src.path), arrays=s)
-            if self.cache:
-                self._cache[len(self._entries)] = arrays_to_sample(
-                    s.rgb, s.depth_raw, s.depth_gt, self.fill
-                )
-                entry = dataclasses.replace(entry, arrays=None)
-            self._entries.append(entry)
-
     def pixel_scale(self) -> dict:
         """The pixel scale of the loaded frames: ``{"width": median width px, "fx": median
         focal length px}`` (None where unknown: nothing loaded, or uncached, or no cameras).
@@ -223,24 +211,18 @@ class MixedDataset(torch.utils.data.Dataset):
         return len(self._entries)
 
     def base_sample(self, i: int) -> dict[str, torch.Tensor]:
-        """Frame ``i`` as :func:`arrays_to_sample` makes it (shared with the cache: do not
+        """Frame ``i`` as :func:`frame_to_sample` makes it (shared with the cache: do not
         modify it in place)."""
         if not 0 <= i < len(self._entries):
             raise IndexError(f"index {i} out of range for {len(self._entries)} frames")
         if i in self._cache:
             return self._cache[i]
         e = self._entries[i]
-        if e.arrays is not None:
-            sample = arrays_to_sample(
-                e.arrays.rgb, e.arrays.depth_raw, e.arrays.depth_gt, self.fill
-            )
-        else:
-            assert e.record is not None
-            src = self.sources[e.source]
-            frame = load_frame(e.root, e.record, self._extras(e.record, src))
-            sample = frame_to_sample(frame, self.fill)
-            if src.redegrade and i not in self._geometry:
-                self._geometry[i] = self._frame_geometry(e.source, frame)
+        src = self.sources[e.source]
+        frame = load_frame(e.root, e.record, self._extras(e.record, src))
+        sample = frame_to_sample(frame, self.fill)
+        if src.redegrade and i not in self._geometry:
+            self._geometry[i] = self._frame_geometry(e.source, frame)
         if self.cache:
             self._cache[i] = sample
         return sample
@@ -320,3 +302,35 @@ class MixedDataset(torch.utils.data.Dataset):
             for d, n in per.items():
                 out[d] = out.get(d, 0.0) + w * (n / total)
         return dict(sorted(out.items()))
+
+
+def import_nyuv2_sources(
+    sources: Sequence[SourceConfig], folder: str | Path, main: bool = True, wait=lambda: None
+) -> tuple[SourceConfig, ...]:
+    """``sources`` with each ``kind: nyuv2`` source imported into the frame format.
+
+    Source ``k`` goes to ``folder/nyuv2_<k>`` by :func:`realdata.nyuv2.import_nyuv2` with its
+    ``nyuv2`` config (resumable: frames already there are kept; another config is refused) and
+    is replaced by a ``kind: frames`` source of that folder, same domain (``nyuv2`` unless
+    set), weights and ``split_by``. ``main``: whether this process imports (rank 0);
+    ``wait()`` runs after each import on every process (a barrier under DDP).
+    """
+    from realdata.nyuv2 import DOMAIN, NYUv2Config, import_nyuv2
+
+    out = []
+    for k, src in enumerate(sources):
+        if src.kind != "nyuv2":
+            out.append(src)
+            continue
+        dst = Path(folder) / f"nyuv2_{k}"
+        if main:
+            n = import_nyuv2(src.path, dst, src.nyuv2)
+            if n:
+                print(f"{src.path}: imported {n} NYUv2 frames into {dst}", file=sys.stderr)
+        wait()
+        out.append(
+            dataclasses.replace(
+                src, path=str(dst), kind="frames", domain=src.domain or DOMAIN, nyuv2=NYUv2Config()
+            )
+        )
+    return tuple(out)

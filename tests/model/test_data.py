@@ -20,6 +20,7 @@ from model.data import (
     arrays_to_sample,
     augment_sample,
     build_loader,
+    import_nyuv2_sources,
     read_scene_objects,
 )
 from realdata.config import ConfigError, from_dict, to_dict
@@ -59,11 +60,12 @@ def sources(tmp_path_factory) -> tuple[SourceConfig, ...]:
     real = make_toy_dataset(base / "real", scenes=4, views=2, w=64, h=48, seed=1)
     synth = make_toy_dataset(base / "synth", scenes=4, views=3, w=80, h=60, seed=2)
     nyu = _nyu_folder(base / "nyudepthv2")
-    return (
+    raw = (
         SourceConfig(str(real), domain="real", weight=0.5, val_weight=0.85),
         SourceConfig(str(synth), weight=0.2, val_weight=0.0),  # domain from its records
         SourceConfig(str(nyu), kind="nyuv2", weight=0.3, val_weight=0.15),
     )
+    return import_nyuv2_sources(raw, base / "imported")
 
 
 # ----------------------------------------------------------------------------- sampler
@@ -179,17 +181,20 @@ def test_broken_frames_are_reported_and_skipped(sources, tmp_path, capsys):
     assert "skipping broken frame scene_000/view_00" in capsys.readouterr().err
 
 
-def test_nyuv2_source_streams_the_importers_frames(sources):
+def test_nyuv2_source_is_imported_into_the_frame_format_first(sources, tmp_path):
     nyu = sources[2]
+    assert nyu.kind == "frames" and nyu.path.endswith("nyuv2_2") and nyu.domain == "nyuv2"
+    assert (nyu.weight, nyu.val_weight) == (0.3, 0.15)
     train = MixedDataset((nyu,), "train")
     val = MixedDataset((nyu,), "val")
     assert train.domains == ["nyuv2", "nyuv2"] and val.domains == ["nyuv2"]
     assert train.ids == ["bedroom_0002/00002", "kitchen_0001/00001"]
-    streamed = {s.id: s for s in iter_nyuv2_samples(nyu.path, NYUv2Config())}
+    src = Path(nyu.path).parents[1] / "nyudepthv2"
+    streamed = {s.id: s for s in iter_nyuv2_samples(src, NYUv2Config())}
     for i, fid in enumerate(train.ids):
-        s = train[i]
-        np.testing.assert_array_equal(s["depth_raw"][0].numpy(), streamed[fid].depth_raw)
-        np.testing.assert_array_equal(s["depth_gt"][0].numpy(), streamed[fid].depth_gt)
+        s = train[i]  # as the importer made them, to the 0.1 mm of the frame format
+        np.testing.assert_allclose(s["depth_raw"][0].numpy(), streamed[fid].depth_raw, atol=6e-5)
+        np.testing.assert_allclose(s["depth_gt"][0].numpy(), streamed[fid].depth_gt, atol=6e-5)
         valid = s["depth_gt"] > 0
         assert abs(float(s["depth_gt"][valid].median()) - 1.0) < 0.01  # rescaled to ~1 m
         assert 0 < float(s["mask"].mean()) < 1  # the sparsifier made holes
@@ -197,9 +202,15 @@ def test_nyuv2_source_streams_the_importers_frames(sources):
     assert torch.equal(lazy[1]["fill"], train[1]["fill"])
     # NYUv2Config reaches the importer: another median, all frames in one split by fraction.
     cfg = NYUv2Config(target_median_m=0.5, split="fraction", val_fraction=0.0)
-    half = MixedDataset((SourceConfig(nyu.path, kind="nyuv2", nyuv2=cfg),), "train")
+    (half,) = import_nyuv2_sources((SourceConfig(str(src), kind="nyuv2", nyuv2=cfg),), tmp_path)
+    half = MixedDataset((half,), "train")
     assert len(half) == 3
     assert abs(float(half[0]["depth_gt"][half[0]["depth_gt"] > 0].median()) - 0.5) < 0.01
+    # importing again keeps what is there; MixedDataset reads frame-format datasets only
+    again = import_nyuv2_sources((SourceConfig(str(src), kind="nyuv2", nyuv2=cfg),), tmp_path)
+    assert again[0].path == str(tmp_path / "nyuv2_0")
+    with pytest.raises(ValueError, match="must be imported into the frame format first"):
+        MixedDataset((SourceConfig(str(src), kind="nyuv2"),), "train")
 
 
 # ----------------------------------------------------------------------------- splits
