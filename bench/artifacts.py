@@ -63,7 +63,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from realdata.config import load_config  # noqa: E402
-from synth.render import SynthConfig, artifact_rng, sensor_view, surface_maps  # noqa: E402
+from synth.artifacts.models import sensor_view  # noqa: E402
+from synth.render import SynthConfig, artifact_rng, surface_maps  # noqa: E402
 from synth.sampler import sample_scene  # noqa: E402
 
 SIZE = (640, 360)

@@ -43,9 +43,10 @@ from realdata.camera import Intrinsics  # noqa: E402
 from realdata.config import load_config  # noqa: E402
 from realdata.fusion import FusionConfig, depth_errors, fuse_views, render_view  # noqa: E402
 from synth.artifacts import GeometryPasses  # noqa: E402
+from synth.artifacts.models import sensor_view  # noqa: E402
 from synth.artifacts.parametric import ParametricConfig, degrade  # noqa: E402
 from synth.ir_render import raycast_passes  # noqa: E402
-from synth.render import SynthConfig, artifact_rng, sensor_view, surface_maps  # noqa: E402
+from synth.render import SynthConfig, artifact_rng, surface_maps  # noqa: E402
 from synth.sampler import sample_scene  # noqa: E402
 
 SEVEN_SCENES = Path("/work/shared/realdata-samples/tsdf-fusion-7scenes")

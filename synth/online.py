@@ -48,7 +48,8 @@ def frame_geometry(frame: Frame, spec: SceneSpec | None) -> FrameGeometry | None
     """The geometry of a loaded frame (with its ``normals`` and ``instance`` extras) and its
     scene's SceneSpec; None when the frame cannot be re-degraded: physically simulated, no
     SceneSpec (a real capture), no such view in it, or a pass missing."""
-    from synth.render import sensor_view, surface_maps
+    from synth.artifacts.models import sensor_view
+    from synth.render import surface_maps
 
     if spec is None or physically_simulated(frame) or any(p not in frame.extras for p in PASSES):
         return None

@@ -16,9 +16,10 @@ import numpy as np
 from realdata.colormap import colorize
 from realdata.frames import write_png
 from synth.artifacts import GeometryPasses
+from synth.artifacts.models import sensor_view
 from synth.artifacts.parametric import degrade
 from synth.blender import render_scene
-from synth.render import SynthConfig, artifact_rng, material_maps, sensor_view
+from synth.render import SynthConfig, artifact_rng, material_maps
 from synth.sampler import sample_scene
 
 

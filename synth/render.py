@@ -1,9 +1,10 @@
 """``synth render``: scene batches into the frame format, resumable, one scene per worker.
 
 For each scene index ``k``: draw the SceneSpec from (config, seed, k), render its views in
-Blender, make each view's ``depth_raw`` with the artifact model (generator from ``(seed, k,
-view)``): the parametric model degrades the true depth, the active-stereo simulator renders
-and matches the IR pair; write the frames. Worker processes write a scene's files; the
+Blender, make each view's ``depth_raw`` with the artifact model the config sets up
+(:meth:`synth.artifacts.models.ArtifactsConfig.setup`; generator from ``(seed, k, view)``):
+the parametric model degrades the true depth, the active-stereo simulator renders and
+matches the IR pair; write the frames. Worker processes write a scene's files; the
 parent alone appends to ``frames.jsonl``. A scene whose frames are all in the manifest is
 skipped, so a killed batch resumes where it stopped. A scene that fails (an exception, a
 crashed or hung Blender process) is retried once, then reported on stderr and in
@@ -22,7 +23,6 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
@@ -39,25 +39,13 @@ from realdata.frames import (
     write_scene_json,
 )
 from realdata.splits import even_split
-from synth.artifacts import GeometryPasses, SensorView
-from synth.artifacts.active_stereo import ActiveStereoConfig, ActiveStereoSimulator
-from synth.artifacts.parametric import ParametricConfig, degrade
+from synth.artifacts import GeometryPasses
+from synth.artifacts.models import ArtifactsConfig
 from synth.blender import BlenderConfig, ViewPasses, render_scene
 from synth.placement import part_choices
 from synth.sampler import SceneConfig, sample_scene
 from synth.scenes import SceneSpec
 from synth.scheduler import InlineBackend, ProcessBackend, RayBackend, run_jobs
-
-
-@dataclass(frozen=True)
-class ArtifactsConfig:
-    """Which artifact model makes ``depth_raw``, and its parameters."""
-
-    model: Literal["parametric", "active_stereo"] = "parametric"
-    """``parametric`` (fast statistical model) or ``active_stereo`` (Mitsuba IR pair under the
-    dot projector, matched with SGBM; also writes ``ir_left.png`` / ``ir_right.png``)."""
-    parametric: ParametricConfig = field(default_factory=ParametricConfig)
-    active_stereo: ActiveStereoConfig = field(default_factory=ActiveStereoConfig)
 
 
 @dataclass(frozen=True)
@@ -99,23 +87,6 @@ def surface_maps(
     return mat_id, metallic, rough
 
 
-def sensor_view(spec: SceneSpec, view_index: int) -> SensorView:
-    """The sensor of view ``view_index``: projector and lights in its camera frame."""
-    view = spec.views[view_index]
-    T_cam_world = np.linalg.inv(np.asarray(view.T_world_cam))
-    lights = tuple(
-        tuple(float(x) for x in (T_cam_world @ np.array([*light.position, 1.0]))[:3])
-        for light in spec.lights
-    )
-    return SensorView(
-        view.intrinsics,
-        spec.sensor.baseline_m,
-        spec.sensor.projector_offset_m,
-        lights,
-        spec.sensor.ir_left_offset_m,
-    )
-
-
 def artifact_rng(seed: int, index: int, view_index: int) -> np.random.Generator:
     """The artifact model's generator for one view: independent of the scene sampler's."""
     return np.random.default_rng(
@@ -130,16 +101,7 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
     split = even_split(index, cfg.val_fraction)
     with tempfile.TemporaryDirectory(prefix=f"{spec.scene_id}-") as tmp:
         passes = render_scene(spec, cfg.render, Path(tmp))
-    simulator = None
-    if cfg.artifacts.model == "active_stereo":
-        as_cfg = cfg.artifacts.active_stereo
-        as_cfg = dataclasses.replace(
-            as_cfg,
-            # The camera the scenes were drawn for (a preset or a YAML path), unless overridden.
-            camera=as_cfg.camera or cfg.scene.sensor,
-            threads=as_cfg.threads or cfg.render.threads,
-        )
-        simulator = ActiveStereoSimulator(spec, as_cfg)
+    model = cfg.artifacts.setup(spec, camera=cfg.scene.sensor, threads=cfg.render.threads)
     records = []
     try:
         for vi, view in enumerate(spec.views):
@@ -155,21 +117,11 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
                 "T_world_ir_left": (T_world_cam @ spec.sensor.T_cam_ir("left")).tolist(),
                 "T_world_ir_right": (T_world_cam @ spec.sensor.T_cam_ir("right")).tolist(),
             }
-            rng = artifact_rng(seed, index, vi)
-            if simulator is not None:
-                sim = simulator.degrade(vi, rng)
-                depth_raw = sim.depth_raw
-                # False matches can lie beyond what 0.1 mm units hold (6.55 m): they become
-                # holes, counted in camera.json.
-                far = depth_raw > 65535 * SYNTHETIC_DEPTH_SCALE
-                depth_raw = np.where(far, 0.0, depth_raw).astype(np.float32)
-                sensor["depth_raw_dropped_beyond_format_px"] = int(far.sum())
-                extras.update(ir_left=sim.ir_left, ir_right=sim.ir_right)
-                sensor["ir_intrinsics"] = sim.ir_intrinsics.to_dict()
-                sensor["ir_exposure_e"] = sim.exposure_e
-            else:
-                geo = GeometryPasses(p.depth, p.normals, p.instance, metallic, rough)
-                depth_raw = degrade(geo, sensor_view(spec, vi), cfg.artifacts.parametric, rng)
+            geo = GeometryPasses(p.depth, p.normals, p.instance, metallic, rough)
+            measured = model.measure(vi, geo, artifact_rng(seed, index, vi))
+            depth_raw = measured.depth_raw
+            extras.update(measured.extras)
+            sensor.update(measured.sensor)
             camera = CameraInfo(
                 intrinsics=view.intrinsics,
                 T_world_cam=T_world_cam,
@@ -191,8 +143,7 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
                 )
             )
     finally:
-        if simulator is not None:
-            simulator.close()
+        model.close()
     return records
 
 

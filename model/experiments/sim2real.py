@@ -142,13 +142,15 @@ def sim2real(
 def _sim2real_md(result: dict) -> str:
     rows = result["rows"]
     base = rows[0]
-    header = ["run", "sources", "steps", f"val MAE {result['region']} mm", "val MAE holes mm",
-              "Δ vs real-only mm"]  # fmt: skip
+    holes = result["region"] != "holes"  # a second column only when the score is not holes
+    header = ["run", "sources", "steps", f"val MAE {result['region']} mm",
+              *(["val MAE holes mm"] if holes else []), "Δ vs real-only mm"]  # fmt: skip
     body = []
     for r in rows:
         total = sum(s["weight"] for s in r["sources"])
         srcs = ", ".join(f"{s['domain']} {s['weight'] / total:.0%}" for s in r["sources"])
-        body.append([r["name"], srcs, r["steps"], mm(r["val_mae"]), mm(r["val_holes_mae"]),
+        body.append([r["name"], srcs, r["steps"], mm(r["val_mae"]),
+                     *([mm(r["val_holes_mae"])] if holes else []),
                      "—" if r is base else delta(r["val_mae"], base["val_mae"])])  # fmt: skip
     return (
         "# Sim-to-real\n\nThe same budget on real data alone, with NYUv2 (1:1) and with "

@@ -69,7 +69,8 @@ def target_frame(
 ) -> TargetFrame:
     """A loaded frame (with whichever of its normals, instance and material passes exist) and
     its scene's SceneSpec (None for a capture) as a :class:`TargetFrame`."""
-    from synth.render import sensor_view, surface_maps
+    from synth.artifacts.models import sensor_view
+    from synth.render import surface_maps
 
     intr = f.camera.intrinsics
     truth = f.depth_gt.astype(np.float32)

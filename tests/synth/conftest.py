@@ -9,8 +9,9 @@ import pytest
 
 from realdata.camera import Intrinsics, look_at
 from synth.artifacts import GeometryPasses, SensorView
+from synth.artifacts.models import sensor_view
 from synth.ir_render import raycast_passes
-from synth.render import sensor_view, surface_maps
+from synth.render import surface_maps
 from synth.scenes import (
     LightSpec,
     MaterialSpec,

@@ -130,3 +130,18 @@ def test_same_generator_seed_same_output_and_range_limits():
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
     assert not a[:, :10].any()
+
+
+def test_the_artifacts_config_sets_up_the_model_that_render_calls(artifact_scenes):
+    from synth.artifacts.models import ArtifactsConfig, ParametricModel
+
+    spec = artifact_scenes.scene(0)
+    geo, sensor = artifact_scenes.passes(spec)
+    model = ArtifactsConfig().setup(spec)
+    assert isinstance(model, ParametricModel)
+    got = model.measure(0, geo, np.random.default_rng(5))
+    want = degrade(geo, sensor, ArtifactsConfig().parametric, np.random.default_rng(5))
+    np.testing.assert_array_equal(got.depth_raw, want)
+    assert got.extras == {} and got.sensor == {}
+    assert (got.depth_raw == 0).any() and (got.depth_raw > 0).any()  # holes and measurements
+    model.close()

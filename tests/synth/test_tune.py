@@ -49,8 +49,8 @@ def test_statistics_count_holes_per_bin_and_error_quantiles(artifact_scenes):
 @pytest.fixture
 def target_dataset(tmp_path, artifact_scenes):
     """(root, true params): 2 scenes x 3 views degraded with known parameters."""
+    from synth.artifacts.models import sensor_view
     from synth.ir_render import raycast_passes
-    from synth.render import sensor_view
 
     truth = dataclasses.replace(
         ParametricConfig(), edge_band_px=3.0, disparity_noise_px=0.2, smooth_metal_dropout=0.6
