@@ -4,7 +4,9 @@
 # trials, steps, seed, search space and data for both models).
 #
 # PRESET=learning (default): ours is the shipped network (configs/train/learning.yaml), every
-# run 300 steps of batch 8 on 128x160 crops, 3 trials, scored on holes (85% real, 15% NYUv2).
+# run 400 steps of batch 4 on 96x128 crops, 2 trials, scored on holes (85% real, 15% NYUv2).
+# (Ma & Karaman's full-width ResNet-18 at batch 8 on 128x160 took over 5 s a step on the
+# 2-core EPYC under load: 300 steps x 3 trials did not fit a session.)
 # PRESET=ours: the first version of this table (the paper's full model, configs/train/ours.yaml,
 # 150 steps of batch 4 on 96x128, 4 trials), whose residual runs never left their nearest fill.
 set -euo pipefail
@@ -15,10 +17,10 @@ BIN=.venv/bin
 SOURCES="data.sources=[{path: $REAL, domain: real, weight: 1, val_weight: 0.85}, {path: $NYU, domain: nyuv2, weight: 1, val_weight: 0.15}]"
 if [ "$PRESET" = learning ]; then
   OUT=${OUT:-/work/runs/experiments/table2_learning}
-  STEPS=${STEPS:-300}
-  TRIALS=${TRIALS:-3}
-  COMMON=(eval.every=100 eval.max_frames=12 eval.region=holes tensorboard=false log_every=50
-          data.redegrade=false "$SOURCES")
+  STEPS=${STEPS:-400}
+  TRIALS=${TRIALS:-2}
+  COMMON=(optim.batch_size=4 "data.augment.crop_hw=[96,128]" eval.every=100 eval.max_frames=12
+          eval.region=holes tensorboard=false log_every=50 data.redegrade=false "$SOURCES")
 else
   OUT=${OUT:-/work/runs/experiments/table2}
   STEPS=${STEPS:-150}
