@@ -118,7 +118,7 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
                 "T_world_ir_right": (T_world_cam @ spec.sensor.T_cam_ir("right")).tolist(),
             }
             geo = GeometryPasses(p.depth, p.normals, p.instance, metallic, rough)
-            measured = model.measure(vi, geo, artifact_rng(seed, index, vi))
+            measured = model.degrade(vi, geo, artifact_rng(seed, index, vi))
             depth_raw = measured.depth_raw
             extras.update(measured.extras)
             sensor.update(measured.sensor)

@@ -4,7 +4,7 @@ makes each view's measurement. ``synth render`` calls only this.
 :meth:`ArtifactsConfig.setup` (in the manner of nerfstudio's configs) returns an
 :class:`ArtifactModel` for one scene: :class:`ParametricModel` (the fast statistical model,
 from the true geometry) or :class:`ActiveStereoModel` (a Mitsuba IR pair under the dot
-projector matched by SGBM). Each returns, per view, a :class:`Measurement`: ``depth_raw`` in
+projector matched by SGBM). Each returns, per view, a :class:`MeasuredView`: ``depth_raw`` in
 metres plus the images and ``camera.json`` sensor entries that model adds.
 """
 
@@ -19,7 +19,8 @@ import numpy as np
 from realdata.frames import SYNTHETIC_DEPTH_SCALE
 from synth.artifacts import GeometryPasses, SensorView
 from synth.artifacts.active_stereo import ActiveStereoConfig, ActiveStereoSimulator
-from synth.artifacts.parametric import ParametricConfig, degrade
+from synth.artifacts.parametric import ParametricConfig
+from synth.artifacts.parametric import degrade as parametric_degrade
 from synth.scenes import SceneSpec
 
 
@@ -41,7 +42,7 @@ def sensor_view(spec: SceneSpec, view_index: int) -> SensorView:
 
 
 @dataclass
-class Measurement:
+class MeasuredView:
     """What the simulated camera measured in one view.
 
     ``depth_raw``: (H, W) float32 metres at the RGB camera's pixels, 0 = hole; ``extras``:
@@ -54,11 +55,12 @@ class Measurement:
 
 
 class ArtifactModel(Protocol):
-    """An artifact model set up for one scene."""
+    """An artifact model set up for one scene (``ArtifactsConfig.setup``; DESIGN.md,
+    "Artifact models")."""
 
-    def measure(
+    def degrade(
         self, view_index: int, geometry: GeometryPasses, rng: np.random.Generator
-    ) -> Measurement:
+    ) -> MeasuredView:
         """The measurement of view ``view_index`` (its true ``geometry``; ``rng`` seeds it)."""
         ...
 
@@ -73,10 +75,11 @@ class ParametricModel:
     def __init__(self, spec: SceneSpec, cfg: ParametricConfig):
         self.spec, self.cfg = spec, cfg
 
-    def measure(
+    def degrade(
         self, view_index: int, geometry: GeometryPasses, rng: np.random.Generator
-    ) -> Measurement:
-        return Measurement(degrade(geometry, sensor_view(self.spec, view_index), self.cfg, rng))
+    ) -> MeasuredView:
+        sensor = sensor_view(self.spec, view_index)
+        return MeasuredView(parametric_degrade(geometry, sensor, self.cfg, rng))
 
     def close(self) -> None:
         pass
@@ -90,12 +93,12 @@ class ActiveStereoModel:
     def __init__(self, spec: SceneSpec, cfg: ActiveStereoConfig):
         self.simulator = ActiveStereoSimulator(spec, cfg)
 
-    def measure(
+    def degrade(
         self, view_index: int, geometry: GeometryPasses, rng: np.random.Generator
-    ) -> Measurement:
+    ) -> MeasuredView:
         sim = self.simulator.degrade(view_index, rng)
         far = sim.depth_raw > 65535 * SYNTHETIC_DEPTH_SCALE
-        return Measurement(
+        return MeasuredView(
             np.where(far, 0.0, sim.depth_raw).astype(np.float32),
             {"ir_left": sim.ir_left, "ir_right": sim.ir_right},
             {

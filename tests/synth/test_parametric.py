@@ -139,7 +139,7 @@ def test_the_artifacts_config_sets_up_the_model_that_render_calls(artifact_scene
     geo, sensor = artifact_scenes.passes(spec)
     model = ArtifactsConfig().setup(spec)
     assert isinstance(model, ParametricModel)
-    got = model.measure(0, geo, np.random.default_rng(5))
+    got = model.degrade(0, geo, np.random.default_rng(5))
     want = degrade(geo, sensor, ArtifactsConfig().parametric, np.random.default_rng(5))
     np.testing.assert_array_equal(got.depth_raw, want)
     assert got.extras == {} and got.sensor == {}
