@@ -34,8 +34,15 @@ collate), :mod:`~model.data.config`, :mod:`~model.data.augment`, :mod:`~model.da
 
 from model.data.augment import augment_sample
 from model.data.batches import MixedBatchSampler, build_loader, seed_worker
-from model.data.config import FRAME_KINDS, SPLIT_BY, AugmentConfig, DataConfig, SourceConfig
-from model.data.mixed import MixedDataset, NoFramesError, import_nyuv2_sources, read_scene_objects
+from model.data.config import (
+    FRAME_KINDS,
+    SPLIT_BY,
+    AugmentConfig,
+    DataConfig,
+    SourceConfig,
+    import_nyuv2_sources,
+)
+from model.data.mixed import MixedDataset, NoFramesError, read_scene_objects
 from model.data.samples import (
     FRAME_EXTRAS,
     FrameDataset,

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from realdata.nyuv2 import NYUv2Config
 
@@ -152,3 +156,35 @@ class DataConfig:
     def __post_init__(self) -> None:
         if self.workers < 0:
             raise ValueError(f"workers must be >= 0, got {self.workers}")
+
+
+def import_nyuv2_sources(
+    sources: Sequence[SourceConfig], folder: str | Path, main: bool = True, wait=lambda: None
+) -> tuple[SourceConfig, ...]:
+    """``sources`` with each ``kind: nyuv2`` source imported into the frame format.
+
+    Source ``k`` goes to ``folder/nyuv2_<k>`` by :func:`realdata.nyuv2.import_nyuv2` with its
+    ``nyuv2`` config (resumable: frames already there are kept; another config is refused) and
+    is replaced by a ``kind: frames`` source of that folder, same domain (``nyuv2`` unless
+    set), weights and ``split_by``. ``main``: whether this process imports (rank 0);
+    ``wait()`` runs after each import on every process (a barrier under DDP).
+    """
+    from realdata.nyuv2 import DOMAIN, import_nyuv2
+
+    out = []
+    for k, src in enumerate(sources):
+        if src.kind != "nyuv2":
+            out.append(src)
+            continue
+        dst = Path(folder) / f"nyuv2_{k}"
+        if main:
+            n = import_nyuv2(src.path, dst, src.nyuv2)
+            if n:
+                print(f"{src.path}: imported {n} NYUv2 frames into {dst}", file=sys.stderr)
+        wait()
+        out.append(
+            dataclasses.replace(
+                src, path=str(dst), kind="frames", domain=src.domain or DOMAIN, nyuv2=NYUv2Config()
+            )
+        )
+    return tuple(out)

@@ -3,9 +3,7 @@ online and augmented by the sample's seed."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import sys
 from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -244,7 +242,6 @@ class MixedDataset(torch.utils.data.Dataset):
             self.base_sample(i)
             if i not in self._geometry:  # cached by an earlier base_sample without geometry
                 e = self._entries[i]
-                assert e.record is not None
                 frame = load_frame(e.root, e.record, self._extras(e.record, self.sources[e.source]))
                 self._geometry[i] = self._frame_geometry(e.source, frame)
         return self._geometry[i] is not None
@@ -302,35 +299,3 @@ class MixedDataset(torch.utils.data.Dataset):
             for d, n in per.items():
                 out[d] = out.get(d, 0.0) + w * (n / total)
         return dict(sorted(out.items()))
-
-
-def import_nyuv2_sources(
-    sources: Sequence[SourceConfig], folder: str | Path, main: bool = True, wait=lambda: None
-) -> tuple[SourceConfig, ...]:
-    """``sources`` with each ``kind: nyuv2`` source imported into the frame format.
-
-    Source ``k`` goes to ``folder/nyuv2_<k>`` by :func:`realdata.nyuv2.import_nyuv2` with its
-    ``nyuv2`` config (resumable: frames already there are kept; another config is refused) and
-    is replaced by a ``kind: frames`` source of that folder, same domain (``nyuv2`` unless
-    set), weights and ``split_by``. ``main``: whether this process imports (rank 0);
-    ``wait()`` runs after each import on every process (a barrier under DDP).
-    """
-    from realdata.nyuv2 import DOMAIN, NYUv2Config, import_nyuv2
-
-    out = []
-    for k, src in enumerate(sources):
-        if src.kind != "nyuv2":
-            out.append(src)
-            continue
-        dst = Path(folder) / f"nyuv2_{k}"
-        if main:
-            n = import_nyuv2(src.path, dst, src.nyuv2)
-            if n:
-                print(f"{src.path}: imported {n} NYUv2 frames into {dst}", file=sys.stderr)
-        wait()
-        out.append(
-            dataclasses.replace(
-                src, path=str(dst), kind="frames", domain=src.domain or DOMAIN, nyuv2=NYUv2Config()
-            )
-        )
-    return tuple(out)
