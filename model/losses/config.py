@@ -65,6 +65,13 @@ class LossConfig:
     fraction of holes. A batch without holes (or without valid-input pixels) uses the other
     mean alone. None = the paper's plain masked mean, weighted by ``hole_weight``."""
 
+    per_domain: bool = True
+    """With ``hole_share`` set: take the share within each domain of a batch (the samples'
+    ``domain_id``) and weigh each domain's term by its number of samples, so that a source's
+    sampling weight is its share of the prediction term. Pooled over the batch instead, the
+    domain with the most hole pixels takes the holes' share (a NYUv2 frame sparsified to a
+    third holes against a sensor frame's tenth). One domain per batch: no difference."""
+
     hole_weight: float = 1.0
     """With ``hole_share: null`` only: weight of pixels whose measured depth is missing,
     relative to measured pixels, in the plain masked mean (1 = the paper's)."""
@@ -80,7 +87,7 @@ class LossConfig:
             )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "criterion" or (f.name == "hole_share" and value is None):
+            if f.name in ("criterion", "per_domain") or (f.name == "hole_share" and value is None):
                 continue
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"LossConfig.{f.name} must be finite and >= 0, got {value}")

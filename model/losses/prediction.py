@@ -110,12 +110,33 @@ def check_tensor(
         raise ValueError(f"{name}: expected shape {want}, got {tuple(t.shape)}")
 
 
+def _shared_mean(
+    per_pixel: torch.Tensor,
+    hole: torch.Tensor,
+    measured: torch.Tensor,
+    weight: torch.Tensor | None,
+    share: float,
+) -> torch.Tensor:
+    """``share * mean over hole + (1 - share) * mean over measured``; the share is 1 / 0 where
+    there are only holes / only measured pixels (decided on the device: no host sync)."""
+    has_hole, has_measured = hole.any(), measured.any()
+    s = torch.where(
+        has_hole & has_measured,
+        torch.tensor(share, dtype=per_pixel.dtype, device=per_pixel.device),
+        has_hole.to(per_pixel.dtype),
+    )
+    return s * masked_mean(per_pixel, hole, weight) + (1 - s) * masked_mean(
+        per_pixel, measured, weight
+    )
+
+
 def prediction_loss(
     cfg: LossConfig,
     depth: torch.Tensor,
     gt: torch.Tensor,
     mask: torch.Tensor | None = None,
     parts: torch.Tensor | None = None,
+    domains: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """The criterion of ``depth - gt`` over pixels with ``gt > 0``, as :class:`LossConfig`
     says: with ``hole_share`` s, ``s * mean_holes + (1 - s) * mean_valid``; else the plain mean,
@@ -123,9 +144,12 @@ def prediction_loss(
 
     ``depth``, ``gt`` (B, 1, H, W) metres; ``mask`` (B, 1, H, W), 1 where the measured input
     depth was valid (needed unless ``hole_share`` is None and ``hole_weight`` is 1); ``parts``
-    (B, 1, H, W), 1 on parts (needed when ``part_weight != 1``). E.g. L1, pred [1, 1], gt
-    [2, 4], mask [1, 0]: hole_share 0.5 gives 0.5 * 3 + 0.5 * 1 = 2; hole_share None with
-    hole_weight 3 gives (1 * 1 + 3 * 3) / (1 + 3) = 2.5.
+    (B, 1, H, W), 1 on parts (needed when ``part_weight != 1``); ``domains`` (B,) int, the
+    domain of each sample (the batch's ``domain_id``): with ``per_domain`` and ``hole_share``
+    the shared mean is taken within each domain of the batch and the domains' terms are
+    weighted by their numbers of samples (one domain: the same value as without). E.g. L1,
+    pred [1, 1], gt [2, 4], mask [1, 0]: hole_share 0.5 gives 0.5 * 3 + 0.5 * 1 = 2;
+    hole_share None with hole_weight 3 gives (1 * 1 + 3 * 3) / (1 + 3) = 2.5.
     """
     check_tensor("depth", depth, 1, tuple(gt.shape[2:]))
     check_tensor("depth_gt", gt, 1)
@@ -150,13 +174,17 @@ def prediction_loss(
         raise ValueError("prediction_loss: hole_share needs the measured-depth mask")
     hole = valid & (mask <= 0)
     measured = valid & (mask > 0)
-    # The share, or 1 / 0 when the batch has only holes / only measured pixels (no host sync).
-    has_hole, has_measured = hole.any(), measured.any()
-    s = torch.where(
-        has_hole & has_measured,
-        torch.tensor(cfg.hole_share, dtype=depth.dtype, device=depth.device),
-        has_hole.to(depth.dtype),
-    )
-    return s * masked_mean(per_pixel, hole, weight) + (1 - s) * masked_mean(
-        per_pixel, measured, weight
-    )
+    if cfg.per_domain and domains is not None:
+        if domains.shape != gt.shape[:1]:
+            raise ValueError(
+                f"domains: expected shape ({gt.shape[0]},), got {tuple(domains.shape)}"
+            )
+        groups = torch.unique(domains)
+        if len(groups) > 1:
+            total = per_pixel.new_zeros(())
+            for g in groups:
+                rows = (domains == g).view(-1, 1, 1, 1)
+                term = _shared_mean(per_pixel, hole & rows, measured & rows, weight, cfg.hole_share)
+                total = total + term * (rows.sum() / domains.numel()).to(depth.dtype)
+            return total
+    return _shared_mean(per_pixel, hole, measured, weight, cfg.hole_share)

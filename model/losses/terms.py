@@ -140,7 +140,8 @@ def completion_loss(
     ``"mask"`` (B, 1, H, W), 1 where the measured input depth was valid (needed with
     ``cfg.hole_share`` or ``cfg.hole_weight != 1``); ``"parts"`` (B, 1, H, W), 1 on parts
     (needed when ``cfg.part_weight != 1``); ``"rgb"`` (B, 3, H, W) in [0, 1] (needed when
-    ``cfg.w_rgb > 0``). ``depth`` (B, 1, H, W) metres: the prediction. ``early``: coarse
+    ``cfg.w_rgb > 0``); ``"domain_id"`` (B,) int, optional (``cfg.per_domain``).
+    ``depth`` (B, 1, H, W) metres: the prediction. ``early``: coarse
     depth predictions (see :func:`early_feedback_loss`), needed when ``cfg.w_early > 0``.
     ``rgb`` (B, 3, H, W): the predicted RGB, needed when ``cfg.w_rgb > 0``. Outputs of terms
     of weight 0 are not used.
@@ -178,7 +179,9 @@ def completion_loss(
 
     terms: dict[str, torch.Tensor] = {}
     if cfg.w_pred > 0:
-        terms["pred"] = prediction_loss(cfg, depth, gt, batch.get("mask"), batch.get("parts"))
+        terms["pred"] = prediction_loss(
+            cfg, depth, gt, batch.get("mask"), batch.get("parts"), batch.get("domain_id")
+        )
     if cfg.w_grad > 0:
         terms["grad"] = gradient_loss(cfg, depth, gt)
     if cfg.w_smooth > 0:

@@ -210,6 +210,37 @@ def test_hole_share_splits_the_term_whatever_the_pixel_counts():
         LossConfig(hole_share=1.5)
 
 
+def test_per_domain_gives_each_domain_its_sample_share_of_the_holes():
+    # sample 0 (domain 0): 3 holes of error 10 and 1 measured pixel of error 1;
+    # samples 1, 2 (domain 1): 1 hole of error 2 and 3 measured pixels of error 0 each
+    depth = torch.zeros(3, 1, 1, 4)
+    gt = torch.tensor([[10.0, 10.0, 10.0, 1.0], [2.0, 1.0, 1.0, 1.0], [2.0, 1.0, 1.0, 1.0]])
+    gt = gt.view(3, 1, 1, 4)
+    depth[1:, ..., 1:] = 1.0
+    mask = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.0, 1.0, 1.0, 1.0], [0.0, 1.0, 1.0, 1.0]])
+    mask = mask.view(3, 1, 1, 4)
+    domains = torch.tensor([0, 1, 1])
+    cfg = LossConfig(criterion="l1", hole_share=0.5)
+    per_domain = float(prediction_loss(cfg, depth, gt, mask, domains=domains))
+    # domain 0: 0.5 * 10 + 0.5 * 1; domain 1: 0.5 * 2 + 0.5 * 0; weighted 1/3, 2/3
+    assert per_domain == pytest.approx((5.5 + 2 * 1.0) / 3)
+    # pooled, domain 0's three holes outweigh domain 1's two: 0.5 * 34 / 5 + 0.5 * 1 / 7
+    pooled = LossConfig(criterion="l1", hole_share=0.5, per_domain=False)
+    assert float(prediction_loss(pooled, depth, gt, mask, domains=domains)) == pytest.approx(
+        0.5 * 34 / 5 + 0.5 / 7
+    )
+    # one domain: exactly the pooled value, with or without the ids
+    one = torch.zeros(3, dtype=torch.int64)
+    assert float(prediction_loss(cfg, depth, gt, mask, domains=one)) == float(
+        prediction_loss(pooled, depth, gt, mask)
+    )
+    # through completion_loss, from the batch's domain_id
+    batch = {"depth_gt": gt, "mask": mask, "domain_id": domains}
+    assert float(completion_loss(cfg, batch, depth)[0]) == pytest.approx(per_domain)
+    with pytest.raises(ValueError, match="domains: expected shape"):
+        prediction_loss(cfg, depth, gt, mask, domains=torch.tensor([0, 1]))
+
+
 def test_part_weight_weighs_part_pixels_within_each_mean():
     depth = img([[1.0, 1.0, 1.0]])
     gt = img([[2.0, 4.0, 2.0]])  # errors 1, 3, 1
