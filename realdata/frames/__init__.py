@@ -22,12 +22,16 @@ records), :mod:`~realdata.frames.writing` (:class:`DatasetWriter`), :mod:`~reald
 """
 
 from realdata.frames.encoding import (
+    BEYOND_FORMAT_KEY,
+    UINT16_MAX,
     WORKING_RANGE_M,
     check_depth_units,
     decode_depth,
     decode_normals,
+    drop_beyond_format,
     encode_depth,
     encode_normals,
+    max_depth_m,
     quantize_depth,
     working_range,
 )
@@ -60,6 +64,7 @@ from realdata.frames.records import (
 from realdata.frames.writing import DatasetWriter, write_frame_files, write_scene_json
 
 __all__ = [
+    "BEYOND_FORMAT_KEY",
     "DOMAINS",
     "DatasetWriter",
     "FORMAT_VERSION",
@@ -69,18 +74,21 @@ __all__ = [
     "OPTIONAL_IMAGES",
     "SPLITS",
     "SYNTHETIC_DEPTH_SCALE",
+    "UINT16_MAX",
     "WORKING_RANGE_M",
     "atomic_write_bytes",
     "atomic_write_json",
     "check_depth_units",
     "decode_depth",
     "decode_normals",
+    "drop_beyond_format",
     "encode_depth",
     "encode_normals",
     "iter_frames",
     "json_line",
     "json_safe",
     "load_frame",
+    "max_depth_m",
     "quantize_depth",
     "read_camera",
     "read_dataset_meta",

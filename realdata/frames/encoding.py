@@ -9,6 +9,28 @@ import numpy as np
 from realdata.camera import CameraInfo
 from realdata.frames.io import FrameError
 
+UINT16_MAX = 65535
+"""The largest depth unit a uint16 PNG holds."""
+
+BEYOND_FORMAT_KEY = "depth_dropped_beyond_format_px"
+"""``camera.json`` ``sensor`` key: pixels a producer made holes because their depth was beyond
+what the frame's ``depth_scale`` holds (:func:`drop_beyond_format`)."""
+
+
+def max_depth_m(depth_scale: float) -> float:
+    """The most depth, metres, that uint16 units of ``depth_scale`` metres hold (0.1 mm units:
+    6.5535 m)."""
+    return UINT16_MAX * depth_scale
+
+
+def drop_beyond_format(depth_m: np.ndarray, depth_scale: float) -> tuple[np.ndarray, int]:
+    """``depth_m`` (H, W) float metres with every pixel beyond :func:`max_depth_m` set to 0 (a
+    hole), and the number of such pixels, which producers record under
+    :data:`BEYOND_FORMAT_KEY`. :func:`encode_depth` refuses such depth instead."""
+    d = np.asarray(depth_m, dtype=np.float32)
+    far = d > max_depth_m(depth_scale)
+    return np.where(far, np.float32(0.0), d), int(far.sum())
+
 
 def encode_depth(depth_m: np.ndarray, depth_scale: float, name: str = "depth") -> np.ndarray:
     """(H, W) float metres (0 = invalid) -> (H, W) uint16 units of ``depth_scale`` metres.
@@ -24,9 +46,9 @@ def encode_depth(depth_m: np.ndarray, depth_scale: float, name: str = "depth") -
     if np.any(d < 0):
         raise ValueError(f"{name}: negative depth {d.min():.4f} m")
     units = np.rint(d / depth_scale)
-    if units.max(initial=0) > 65535:
+    if units.max(initial=0) > UINT16_MAX:
         raise ValueError(
-            f"{name}: depth {d.max():.4f} m exceeds {65535 * depth_scale:.4f} m, the most "
+            f"{name}: depth {d.max():.4f} m exceeds {max_depth_m(depth_scale):.4f} m, the most "
             f"that depth_scale {depth_scale} m/unit can hold"
         )
     return units.astype(np.uint16)

@@ -11,7 +11,13 @@ from pathlib import Path
 import numpy as np
 
 from realdata.camera import CameraInfo
-from realdata.frames.encoding import check_depth_units, encode_depth, encode_normals, working_range
+from realdata.frames.encoding import (
+    UINT16_MAX,
+    check_depth_units,
+    encode_depth,
+    encode_normals,
+    working_range,
+)
 from realdata.frames.io import FrameError, atomic_write_json, write_png
 from realdata.frames.reading import check_record_paths, read_dataset_meta, read_manifest
 from realdata.frames.records import DOMAINS, FORMAT_VERSION, OPTIONAL_IMAGES, SPLITS, FrameRecord
@@ -77,7 +83,7 @@ def write_frame_files(
             images[name] = encode_normals(arr)
         elif kind == "ids":
             check(f"{name}.png", arr, (h, w))
-            if arr.min(initial=0) < 0 or arr.max(initial=0) > 65535:
+            if arr.min(initial=0) < 0 or arr.max(initial=0) > UINT16_MAX:
                 raise ValueError(f"{out / name}.png: ids must fit uint16")
             images[name] = arr.astype(np.uint16)
         else:

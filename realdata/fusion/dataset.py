@@ -23,6 +23,7 @@ from realdata.frames import (
     FrameRecord,
     atomic_write_bytes,
     load_frame,
+    max_depth_m,
     read_dataset_meta,
     read_manifest,
     write_frame_files,
@@ -63,7 +64,7 @@ def depth_errors(pred: np.ndarray, true: np.ndarray) -> dict[str, float | int | 
 
 
 def _fits(depths: Sequence[np.ndarray], scale: float) -> bool:
-    return all(float(d.max(initial=0.0)) <= 65535 * scale for d in depths)
+    return all(float(d.max(initial=0.0)) <= max_depth_m(scale) for d in depths)
 
 
 def _fuse_scene(

@@ -16,7 +16,8 @@ Sources, as published:
 
 Both readers accept any image size and raise :class:`~realdata.frames.FrameError` naming the
 file and the problem: a missing dataset key, a wrong shape or dtype, depth that is plainly
-not metres (max > 20 or median > 15: "looks like millimetres"), or depth with no valid pixel.
+not metres (a valid median outside the frame format's working range, with the likely unit
+mistake named, as every producer checks it), or depth with no valid pixel.
 
 Intrinsics: NYU's toolbox (``camera_params.m``) publishes the Kinect colour camera as
 fx 518.857901, fy 519.469611, cx 325.582449, cy 253.736166 for 640x480, and its own code uses

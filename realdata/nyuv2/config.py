@@ -10,9 +10,7 @@ from typing import Literal
 import numpy as np
 
 from realdata.camera import CameraInfo, Intrinsics
-from realdata.frames import (
-    SYNTHETIC_DEPTH_SCALE,
-)
+from realdata.frames import SYNTHETIC_DEPTH_SCALE, max_depth_m
 from realdata.sparsify import SparsifyConfig
 
 # The toolbox's published colour intrinsics (1-based principal point), for reference.
@@ -22,7 +20,7 @@ NYU_INTRINSICS = Intrinsics(
     fx=518.857901, fy=519.469611, cx=324.582449, cy=252.736166, width=640, height=480
 )
 # Depth that the 0.1 mm units of SYNTHETIC_DEPTH_SCALE can hold, metres.
-MAX_DEPTH_M = 65535 * SYNTHETIC_DEPTH_SCALE
+MAX_DEPTH_M = max_depth_m(SYNTHETIC_DEPTH_SCALE)
 LICENCE = "NYU Depth v2 (see its terms)"
 DOMAIN = "nyuv2"
 SCENE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]*")

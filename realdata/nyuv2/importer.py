@@ -16,9 +16,11 @@ from realdata import __version__
 from realdata.camera import CameraInfo, Intrinsics
 from realdata.config import ConfigError, load_config, to_dict
 from realdata.frames import (
+    BEYOND_FORMAT_KEY,
     SYNTHETIC_DEPTH_SCALE,
     DatasetWriter,
     FrameError,
+    drop_beyond_format,
     quantize_depth,
     read_dataset_meta,
     read_manifest,
@@ -170,8 +172,8 @@ def _make_sample(item: _Item, split: str, kind: str, cfg: NYUv2Config) -> NYUv2S
             depth, factor = rescale_depth(depth, cfg.target_median_m)
         except ValueError as err:
             raise FrameError(item.where, f"{item.ref}: {err}") from err
-    far = depth > MAX_DEPTH_M
-    depth_gt = quantize_depth(np.where(far, 0.0, depth), SYNTHETIC_DEPTH_SCALE)
+    depth, far = drop_beyond_format(depth, SYNTHETIC_DEPTH_SCALE)
+    depth_gt = quantize_depth(depth, SYNTHETIC_DEPTH_SCALE)
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, item.index]))
     depth_raw = sparsify(depth_gt, np.ascontiguousarray(rgb), cfg.sparsify, rng)
     sensor = {
@@ -183,7 +185,7 @@ def _make_sample(item: _Item, split: str, kind: str, cfg: NYUv2Config) -> NYUv2S
         "depth_raw": f"sparsified ({cfg.sparsify.kind})",
         "sparsifier": to_dict(cfg.sparsify),
         "depth_rescale_factor": factor,
-        "far_pixels_dropped": int(far.sum()),
+        BEYOND_FORMAT_KEY: far,
         "far_limit_m": MAX_DEPTH_M,
     }
     camera = CameraInfo(intr, np.eye(4), SYNTHETIC_DEPTH_SCALE, sensor)

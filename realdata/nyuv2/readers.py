@@ -9,9 +9,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from realdata.frames import (
-    FrameError,
-)
+from realdata.frames import FrameError, check_depth_units
 from realdata.nyuv2.config import SCENE_NAME
 
 
@@ -21,26 +19,20 @@ def check_metres(
     """(H, W) depth -> float32 metres, or FrameError naming ``path`` if it is plainly not metres.
 
     Refused: non-finite or negative values, no valid (> 0) pixel (unless ``allow_empty``), and
-    max > 20 or median of the valid pixels > 15, which "looks like millimetres" (NYU's depth
-    ends at 10 m).
+    a valid median outside the frame format's working range
+    (:func:`realdata.frames.check_depth_units`, which names the likely unit mistake, e.g.
+    millimetres; NYU's depth ends at 10 m).
     """
     d = np.asarray(depth, dtype=np.float32)
     if not np.all(np.isfinite(d)):
         raise FrameError(path, f"{what}: non-finite values (NaN or inf)")
     if np.any(d < 0):
         raise FrameError(path, f"{what}: negative depth {float(d.min()):.4g}")
-    valid = d > 0
-    if not valid.any():
+    if not (d > 0).any():
         if allow_empty:
             return d
         raise FrameError(path, f"{what}: depth is all zero (no valid pixel)")
-    mx, med = float(d.max()), float(np.median(d[valid]))
-    if mx > 20.0 or med > 15.0:
-        raise FrameError(
-            path,
-            f"{what} looks like millimetres (max {mx:.4g}, median {med:.4g}); expected metres "
-            "(NYU depth ends at 10 m)",
-        )
+    check_depth_units(d, path, what=what)
     return d
 
 

@@ -16,7 +16,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from realdata.frames import SYNTHETIC_DEPTH_SCALE
+from realdata.frames import BEYOND_FORMAT_KEY, SYNTHETIC_DEPTH_SCALE, drop_beyond_format
 from synth.artifacts import GeometryPasses, SensorView
 from synth.artifacts.active_stereo import ActiveStereoConfig, ActiveStereoSimulator
 from synth.artifacts.parametric import ParametricConfig
@@ -88,7 +88,8 @@ class ParametricModel:
 class ActiveStereoModel:
     """The active-stereo simulator on one scene (it renders its own IR pair: ``geometry`` is
     not used). Matches beyond what the frame format's 0.1 mm units hold (6.55 m) become holes,
-    counted in ``sensor["depth_raw_dropped_beyond_format_px"]``."""
+    counted in ``sensor["depth_dropped_beyond_format_px"]``
+    (:func:`realdata.frames.drop_beyond_format`)."""
 
     def __init__(self, spec: SceneSpec, cfg: ActiveStereoConfig):
         self.simulator = ActiveStereoSimulator(spec, cfg)
@@ -97,12 +98,12 @@ class ActiveStereoModel:
         self, view_index: int, geometry: GeometryPasses, rng: np.random.Generator
     ) -> MeasuredView:
         sim = self.simulator.degrade(view_index, rng)
-        far = sim.depth_raw > 65535 * SYNTHETIC_DEPTH_SCALE
+        depth_raw, far = drop_beyond_format(sim.depth_raw, SYNTHETIC_DEPTH_SCALE)
         return MeasuredView(
-            np.where(far, 0.0, sim.depth_raw).astype(np.float32),
+            depth_raw,
             {"ir_left": sim.ir_left, "ir_right": sim.ir_right},
             {
-                "depth_raw_dropped_beyond_format_px": int(far.sum()),
+                BEYOND_FORMAT_KEY: far,
                 "ir_intrinsics": sim.ir_intrinsics.to_dict(),
                 "ir_exposure_e": sim.exposure_e,
             },

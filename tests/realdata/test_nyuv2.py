@@ -10,7 +10,13 @@ import h5py
 import numpy as np
 import pytest
 
-from realdata.frames import FrameError, iter_frames, read_dataset_meta, read_manifest
+from realdata.frames import (
+    BEYOND_FORMAT_KEY,
+    FrameError,
+    iter_frames,
+    read_dataset_meta,
+    read_manifest,
+)
 from realdata.nyuv2 import (
     NYU_INTRINSICS,
     NYUv2Config,
@@ -127,7 +133,7 @@ def test_millimetres_all_zero_and_bad_layouts_are_refused_by_name(tmp_path):
         list(iter_h5_folder(tmp_path / "mm"))
     assert str(mm) in str(err.value)
     mat = write_labeled_mat(tmp_path / "mm.mat", [rgb], [depth * 1000])
-    with pytest.raises(FrameError, match=r"mm\.mat: depths\[0\] looks like millimetres"):
+    with pytest.raises(FrameError, match=r"mm\.mat: depths\[0\]: median .* looks like millimetres"):
         list(iter_labeled_mat(mat))
     zero = write_h5(tmp_path / "zero" / "1.h5", rgb, np.zeros_like(depth))
     with pytest.raises(FrameError, match="all zero"):
@@ -225,9 +231,9 @@ def test_streamed_samples_equal_what_is_written_and_far_pixels_are_counted(tmp_p
         np.testing.assert_array_equal(s.rgb, fr.rgb)
         np.testing.assert_array_equal(s.depth_gt, fr.depth_gt)
         np.testing.assert_array_equal(s.depth_raw, fr.depth_raw)
-    assert frames[0].camera.sensor["far_pixels_dropped"] == 16
+    assert frames[0].camera.sensor[BEYOND_FORMAT_KEY] == 16
     assert not frames[0].depth_gt[:4, :4].any() and not frames[0].depth_raw[:4, :4].any()
-    assert frames[1].camera.sensor["far_pixels_dropped"] == 0
+    assert frames[1].camera.sensor[BEYOND_FORMAT_KEY] == 0
 
 
 def test_crop_and_resize_move_the_intrinsics(small_mat):
