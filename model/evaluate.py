@@ -7,7 +7,6 @@ measured depth | prediction | ground truth | error).
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -22,14 +21,15 @@ from model.metrics import (
     MetricsAccumulator,
     definitions_markdown,
     markdown_table,
-    material_names_from_scene,
 )
 from model.plots import line_plot, save_rgb
 from realdata.colormap import colorize
 from realdata.frames import (
     FrameError,
     atomic_write_json,
+    frame_labels,
     load_frame,
+    material_names,
     read_manifest,
     report_broken_frame,
 )
@@ -91,13 +91,6 @@ def _iter_eval_frames(data: Path, split: str, on_error):
             on_error(rec, err)
 
 
-def _scene_materials(data: Path, scene: str, cache: dict) -> dict[int, str]:
-    if scene not in cache:
-        p = data / "scenes" / scene / "scene.json"
-        cache[scene] = material_names_from_scene(json.loads(p.read_text())) if p.is_file() else {}
-    return cache[scene]
-
-
 def _progress(done: int, total: int, seconds: float, end: bool = False) -> None:
     """``evaluate: n/N frames ... ETA`` on stderr, one line every 8 frames and at the end."""
     if not (end or (done and done % 8 == 0)):
@@ -133,7 +126,7 @@ def evaluate(
     fig_paths = []
     n = 0
     skipped = []
-    materials: dict[str, dict[int, str]] = {}
+    labels: dict[str, dict] = {}  # scene -> labels, for datasets without them in the manifest
     by_depth = {c.name: ErrorByDepth() for c in completers}
 
     def skip(rec, err):
@@ -146,7 +139,9 @@ def evaluate(
         _progress(n, total, time.perf_counter() - t_start)
         material = frame.extras.get("material")
         names = (
-            _scene_materials(data, frame.record.scene, materials) if material is not None else None
+            material_names(frame_labels(data, frame.record, labels))
+            if material is not None
+            else None
         )
         preds = {}
         for c in completers:

@@ -142,5 +142,6 @@ def write_transfer_dataset(
                 depth_raw=raw,
                 depth_gt=np.where(valid, frame.depth_raw, 0.0).astype(np.float32),
                 camera=camera,
+                labels=frame.record.labels,
             )
     return report

@@ -83,6 +83,7 @@ def degrade_dataset(
             depth_gt=f.depth_gt,
             camera=camera,
             extras=dict(f.extras),
+            labels=rec.labels,
         )
         written += 1
     return written

@@ -35,6 +35,7 @@ from realdata.frames import (
     FrameError,
     FrameRecord,
     read_dataset_meta,
+    scene_labels,
     write_frame_files,
     write_scene_json,
 )
@@ -97,7 +98,9 @@ def artifact_rng(seed: int, index: int, view_index: int) -> np.random.Generator:
 def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -> list[FrameRecord]:
     """Sample, render, degrade and write scene ``index``; returns its frame records."""
     spec = sample_scene(cfg.scene, seed, index)
-    write_scene_json(out, spec.scene_id, spec.to_dict())
+    desc = spec.to_dict()
+    write_scene_json(out, spec.scene_id, desc)
+    labels = scene_labels(desc)
     split = even_split(index, cfg.val_fraction)
     with tempfile.TemporaryDirectory(prefix=f"{spec.scene_id}-") as tmp:
         passes = render_scene(spec, cfg.render, Path(tmp))
@@ -140,6 +143,7 @@ def render_one_scene(cfg: SynthConfig, out: str | Path, seed: int, index: int) -
                     depth_gt=p.depth,
                     camera=camera,
                     extras=extras,
+                    labels=labels,
                 )
             )
     finally:

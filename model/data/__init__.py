@@ -42,7 +42,7 @@ from model.data.config import (
     SourceConfig,
     import_nyuv2_sources,
 )
-from model.data.mixed import MixedDataset, NoFramesError, read_scene_objects
+from model.data.mixed import MixedDataset, NoFramesError
 from model.data.samples import (
     FRAME_EXTRAS,
     FrameDataset,
@@ -73,7 +73,6 @@ __all__ = [
     "frame_to_sample",
     "hflip",
     "random_crop",
-    "read_scene_objects",
     "refill",
     "seed_worker",
 ]

@@ -3,8 +3,7 @@ online and augmented by the sample's seed."""
 
 from __future__ import annotations
 
-import json
-from collections.abc import Collection, Iterable, Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,30 +21,9 @@ from realdata.frames import (
     load_frame,
     read_manifest,
     report_broken_frame,
+    scene_objects,
 )
 from realdata.splits import split_scenes
-
-
-def read_scene_objects(root: str | Path, scenes: Iterable[str]) -> dict[str, tuple[str, ...]]:
-    """The objects of each scene from ``root/scenes/<scene>/scene.json`` (a
-    ``SceneSpec.to_dict()``): the part family of each object, or the CAD file's name without
-    suffix for ``kind: cad``. A scene without a description or objects (a real capture) has
-    none. Raises FrameError naming a description that is not valid JSON."""
-    out: dict[str, tuple[str, ...]] = {}
-    for scene in scenes:
-        path = Path(root) / "scenes" / scene / "scene.json"
-        names: list[str] = []
-        if path.is_file():
-            try:
-                desc = json.loads(path.read_text())
-                for obj in desc.get("objects", ()):
-                    mesh = obj["mesh"]
-                    kind = str(mesh["kind"])
-                    names.append(Path(str(mesh.get("path", ""))).stem if kind == "cad" else kind)
-            except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as err:
-                raise FrameError(path, f"not a scene description with objects: {err!r}") from err
-        out[scene] = tuple(sorted(set(names)))
-    return out
 
 
 @dataclass(frozen=True)
@@ -139,20 +117,21 @@ class MixedDataset(torch.utils.data.Dataset):
         self.source_index = [e.source for e in self._entries]
         self._domain_id = {d: i for i, d in enumerate(self.domain_names)}
 
-    def _splits(self, src: SourceConfig, items: list[tuple[str, str]], root: Path) -> list[str]:
-        """The split of each ``(scene, stored split)`` after ``src.split_by``; test stays test."""
+    def _splits(self, src: SourceConfig, records: list[FrameRecord], root: Path) -> list[str]:
+        """The split of each record after ``src.split_by``; test stays test."""
         if src.split_by == "manifest":
-            return [sp for _, sp in items]
-        movable = sorted({sc for sc, sp in items if sp != "test"})
-        keys: Mapping[str, Collection[str]] | list[str] = movable
+            return [r.split for r in records]
+        movable = [r for r in records if r.split != "test"]
+        keys: Mapping[str, Collection[str]] | list[str] = sorted({r.scene for r in movable})
         if src.split_by == "object":
-            keys = read_scene_objects(root, movable)
+            keys = scene_objects(root, movable)
             if movable and not any(keys.values()):
                 raise ValueError(
-                    f"{root}: split_by 'object' but no scenes/<scene>/scene.json lists objects"
+                    f"{root}: split_by 'object' but no frame lists its scene's objects "
+                    "(frames.jsonl labels, or scenes/<scene>/scene.json)"
                 )
         new = split_scenes(keys, src.split_by, src.split_seed, src.val_fraction)
-        return [sp if sp == "test" else new[sc] for sc, sp in items]
+        return [r.split if r.split == "test" else new[r.scene] for r in records]
 
     def _extras(self, rec: FrameRecord, src: SourceConfig) -> tuple[str, ...]:
         wanted = FRAME_EXTRAS + (("normals",) if src.redegrade else ())
@@ -165,7 +144,7 @@ class MixedDataset(torch.utils.data.Dataset):
 
             self._degrade_cfg[si] = parametric_config(root, src.redegrade_config)
         records = read_manifest(root)
-        splits = self._splits(src, [(r.scene, r.split) for r in records], root)
+        splits = self._splits(src, records, root)
         chosen = sorted(
             (r for r, sp in zip(records, splits, strict=True) if self._keep(sp)),
             key=lambda r: r.id,

@@ -35,14 +35,14 @@ Groups: ``all`` (every frame), ``domain:<domain>`` (the frame's ``record.domain`
 are > 0 and unique over the part and table presets of :mod:`synth.materials` (``steel`` = 1,
 ..., table ``white`` = 10, ...); id 0 is reserved for "none" (no surface in the render). Pixels
 of id 0 count in ``all`` and their domain group but in no material group. Names come from
-the scene's ``scene.json`` (:func:`material_names_from_scene`); an id without a name is
+the frame's labels (:func:`realdata.frames.frame_labels`); an id without a name is
 labelled by its number (``material:7``).
 
 Modules: :mod:`~model.metrics.regions` (definitions, regions, one frame),
 :mod:`~model.metrics.accumulator`, :mod:`~model.metrics.tables`.
 """
 
-from model.metrics.accumulator import MetricsAccumulator, material_names_from_scene
+from model.metrics.accumulator import MetricsAccumulator
 from model.metrics.regions import (
     AVERAGES,
     DELTA_KEYS,
@@ -78,6 +78,5 @@ __all__ = [
     "compute_metrics",
     "definitions_markdown",
     "markdown_table",
-    "material_names_from_scene",
     "region_masks",
 ]

@@ -20,23 +20,6 @@ from model.metrics.regions import (
 )
 
 
-def material_names_from_scene(scene: Mapping) -> dict[int, str]:
-    """Material id -> name of a scene description (``scene.json``, a ``SceneSpec.to_dict()``):
-    the table's and every object's ``material``. A description without materials (a real
-    capture) gives ``{}``. Raises ValueError if one id carries two names."""
-    materials = []
-    table = scene.get("table")
-    if isinstance(table, Mapping) and "material" in table:
-        materials.append(table["material"])
-    materials += [o["material"] for o in scene.get("objects", ()) if "material" in o]
-    names: dict[int, str] = {}
-    for m in materials:
-        mid, name = int(m["material_id"]), str(m["name"])
-        if names.setdefault(mid, name) != name:
-            raise ValueError(f"material id {mid} is named both {names[mid]!r} and {name!r}")
-    return names
-
-
 @dataclass
 class _Cell:
     """Accumulated state of one group and region."""

@@ -18,7 +18,8 @@ writer repairs what it left. The reader validates every file it opens and raises
 
 Modules: :mod:`~realdata.frames.io` (atomic writes, JSON, PNG), :mod:`~realdata.frames.encoding`
 (depth and normals in PNGs, the units check), :mod:`~realdata.frames.records` (constants,
-records), :mod:`~realdata.frames.writing` (:class:`DatasetWriter`), :mod:`~realdata.frames.reading`.
+records), :mod:`~realdata.frames.writing` (:class:`DatasetWriter`),
+:mod:`~realdata.frames.reading`, :mod:`~realdata.frames.labels` (objects and material names).
 """
 
 from realdata.frames.encoding import (
@@ -44,6 +45,7 @@ from realdata.frames.io import (
     read_png,
     write_png,
 )
+from realdata.frames.labels import frame_labels, material_names, scene_labels, scene_objects
 from realdata.frames.reading import (
     iter_frames,
     load_frame,
@@ -84,10 +86,12 @@ __all__ = [
     "drop_beyond_format",
     "encode_depth",
     "encode_normals",
+    "frame_labels",
     "iter_frames",
     "json_line",
     "json_safe",
     "load_frame",
+    "material_names",
     "max_depth_m",
     "quantize_depth",
     "read_camera",
@@ -95,6 +99,8 @@ __all__ = [
     "read_manifest",
     "read_png",
     "report_broken_frame",
+    "scene_labels",
+    "scene_objects",
     "working_range",
     "write_frame_files",
     "write_png",

@@ -78,6 +78,7 @@ def read_manifest(root: str | Path) -> list[FrameRecord]:
                 domain=str(d["domain"]),
                 paths={str(k): str(v) for k, v in d["paths"].items()},
                 stats=dict(d.get("stats", {})),
+                labels=dict(d.get("labels", {})),
             )
         except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as err:
             torn = n == len(lines) and not text.endswith("\n")

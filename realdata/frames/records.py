@@ -39,20 +39,23 @@ class FrameRecord:
     domain: str
     paths: dict[str, str]
     stats: dict[str, float] = field(default_factory=dict)
+    labels: dict = field(default_factory=dict)
+    """The scene's objects and material names (:mod:`realdata.frames.labels`); ``{}`` when the
+    producer knows none (written only when set, so older manifests read unchanged)."""
 
     def to_json(self) -> str:
-        return json.dumps(
-            {
-                "id": self.id,
-                "scene": self.scene,
-                "view": self.view,
-                "split": self.split,
-                "domain": self.domain,
-                "paths": self.paths,
-                "stats": self.stats,
-            },
-            sort_keys=True,
-        )
+        d = {
+            "id": self.id,
+            "scene": self.scene,
+            "view": self.view,
+            "split": self.split,
+            "domain": self.domain,
+            "paths": self.paths,
+            "stats": self.stats,
+        }
+        if self.labels:
+            d["labels"] = self.labels
+        return json.dumps(d, sort_keys=True)
 
 
 @dataclass

@@ -35,6 +35,7 @@ def write_frame_files(
     depth_gt: np.ndarray,
     camera: CameraInfo,
     extras: dict[str, np.ndarray] | None = None,
+    labels: dict | None = None,
 ) -> FrameRecord:
     """Write one frame's files under ``root/scenes/<scene>/<view>/`` and return its record.
 
@@ -46,6 +47,8 @@ def write_frame_files(
         depth_raw, depth_gt: (H, W) float metres, 0 = invalid.
         camera: its intrinsics must match the image size; its ``depth_scale`` encodes depth.
         extras: optional images named as in :data:`OPTIONAL_IMAGES`.
+        labels: the scene's objects and material names for the record
+            (:func:`realdata.frames.labels.scene_labels`); None = none known.
     """
     root = Path(root)
     if domain not in DOMAINS:
@@ -107,6 +110,7 @@ def write_frame_files(
         domain=domain,
         paths=paths,
         stats=stats,
+        labels=dict(labels or {}),
     )
 
 
@@ -183,6 +187,7 @@ class DatasetWriter:
         camera: CameraInfo,
         extras: dict[str, np.ndarray] | None = None,
         domain: str | None = None,
+        labels: dict | None = None,
     ) -> FrameRecord:
         """Write one frame's files (:func:`write_frame_files`: units check, atomic writes) and
         append it to the manifest; ``domain`` defaults to the dataset's. Returns its record.
@@ -200,6 +205,7 @@ class DatasetWriter:
             depth_gt=depth_gt,
             camera=camera,
             extras=extras,
+            labels=labels,
         )
         self.add([rec])
         return rec

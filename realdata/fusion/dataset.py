@@ -122,6 +122,7 @@ def _fuse_scene(
                 depth_gt=depth_gt,
                 camera=camera,
                 extras=extras,
+                labels=f.record.labels,
             )
         )
     save_mesh(fused, out / "scenes" / scene / "fused.ply")

@@ -21,10 +21,9 @@ from model.data import (
     augment_sample,
     build_loader,
     import_nyuv2_sources,
-    read_scene_objects,
 )
 from realdata.config import ConfigError, from_dict, to_dict
-from realdata.frames import write_scene_json
+from realdata.frames import read_manifest, scene_objects, write_scene_json
 from realdata.nyuv2 import NYUv2Config, iter_nyuv2_samples
 from realdata.splits import held_out_objects, split_scenes
 from realdata.toy import make_toy_dataset
@@ -231,7 +230,7 @@ def test_split_by_object_keeps_every_object_on_one_side(tmp_path):
     cad = {"instance_id": 1, "mesh": {"kind": "cad", "params": {}, "path": "cad/bracket_v2.stl"}}
     names = ["washer", "flange", "washer", "hex_nut", "box", "flange", "shaft", "box"]
     root = _objects_dataset(tmp_path / "obj", [[_family(n)] for n in names] + [[cad]])
-    objects = read_scene_objects(root, [f"scene_{s:03d}" for s in range(9)])
+    objects = scene_objects(root, read_manifest(root))
     assert objects["scene_008"] == ("bracket_v2",) and objects["scene_000"] == ("washer",)
     src = SourceConfig(str(root), domain="synthetic", split_by="object", val_fraction=0.3)
     train, val = MixedDataset((src,), "train"), MixedDataset((src,), "val")
@@ -279,7 +278,7 @@ def test_configs_and_splits_refuse_unknown_names(sources, tmp_path):
         DataConfig(workers=-1)
     with pytest.raises(ValueError, match="unknown split_by 'room'"):
         split_scenes(["a"], "room")
-    with pytest.raises(ValueError, match="no scenes/<scene>/scene.json lists objects"):
+    with pytest.raises(ValueError, match="no frame lists its scene's objects"):
         MixedDataset((SourceConfig(sources[0].path, split_by="object"),), "train")
     ds = MixedDataset(sources[:2], "train")
     with pytest.raises(ValueError, match="'nyuv2', which has no frames"):

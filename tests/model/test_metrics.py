@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -19,9 +18,7 @@ from model.metrics import (
     compute_metrics,
     definitions_markdown,
     markdown_table,
-    material_names_from_scene,
 )
-from synth.scenes import MaterialSpec
 
 # A 2 x 3 frame. (1, 0) has no ground truth; holes (raw <= 0) at (0, 1), (1, 1), (1, 2).
 GT = np.array([[1.0, 2.0, 4.0], [0.0, 2.0, 1.0]])
@@ -231,21 +228,6 @@ def test_per_material_groups_skip_id_0_and_name_ids():
     assert cell["frames"] == 2 and cell["pixels"] == 4
     assert cell["pooled"]["MAE"] == pytest.approx(0.4 / 4)
     assert cell["frame_mean"]["MAE"] == pytest.approx((0.2 + 0.0) / 2)
-
-
-def test_material_names_from_scene_json():
-    def mat(name: str, mid: int) -> dict:
-        return dataclasses.asdict(MaterialSpec(name, mid, (0.5, 0.5, 0.5), 1.0, 0.3))
-
-    scene = {
-        "table": {"material": mat("white", 10)},
-        "objects": [{"material": mat("steel", 1)}, {"material": mat("steel", 1)}],
-    }
-    assert material_names_from_scene(scene) == {10: "white", 1: "steel"}
-    assert material_names_from_scene({"scene_id": "capture"}) == {}
-    scene["objects"].append({"material": mat("chrome", 1)})
-    with pytest.raises(ValueError, match="material id 1"):
-        material_names_from_scene(scene)
 
 
 def test_empty_accumulator_and_frames_without_ground_truth():

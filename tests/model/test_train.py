@@ -203,3 +203,54 @@ def test_time_budget_drives_the_schedule_and_the_stop(toy_dataset, tmp_path):
     after = lrs[cfg.optim.warmup_steps :]
     assert all(b <= a for a, b in zip(after, after[1:], strict=False))  # cosine over the time
     assert after[-1] < 0.2e-3  # the budget's end is the cosine's end
+
+
+def _material_dataset(root, labelled: bool):
+    """Two val frames of the toy whose top rows are material 1 and the rest 10; the names in
+    the manifest (``labelled``) or only in scene.json (a dataset written before labels)."""
+    from realdata.camera import CameraInfo, Intrinsics
+    from realdata.frames import SYNTHETIC_DEPTH_SCALE, DatasetWriter, write_scene_json
+    from realdata.toy import toy_view
+
+    rng = np.random.default_rng(2)
+    w, h = 64, 48
+    writer = DatasetWriter(root, name="mat", domain="synthetic")
+    intr = Intrinsics(fx=57.6, fy=57.6, cx=31.5, cy=23.5, width=w, height=h)
+    material = np.full((h, w), 10, np.uint16)
+    material[:16] = 1
+    desc = {
+        "table": {"material": {"name": "white", "material_id": 10}},
+        "objects": [{"mesh": {"kind": "washer"}, "material": {"name": "steel", "material_id": 1}}],
+    }
+    labels = {"objects": ["washer"], "materials": {"1": "steel", "10": "white"}}
+    for v in range(2):
+        rgb, gt, raw = toy_view(rng, w, h)
+        if not labelled:
+            write_scene_json(root, "scene_000", desc)
+        writer.add_view(
+            scene="scene_000",
+            view=f"view_{v:02d}",
+            split="val",
+            rgb=rgb,
+            depth_raw=raw,
+            depth_gt=gt,
+            camera=CameraInfo(intr, np.eye(4), SYNTHETIC_DEPTH_SCALE),
+            extras={"material": material},
+            labels=labels if labelled else None,
+        )
+    return root
+
+
+def test_evaluate_groups_by_the_frames_material_names(toy_dataset, tmp_path):
+    train(_cfg(2), toy_dataset, tmp_path / "run", device="cpu")
+    ckpt = tmp_path / "run" / "checkpoints" / "last.pt"
+    got = {}
+    for labelled in (True, False):
+        data = _material_dataset(tmp_path / f"mat_{labelled}", labelled)
+        res = evaluate(ckpt, data, tmp_path / f"ev_{labelled}", device="cpu", figures=0,
+                       baselines=("input",))  # fmt: skip
+        groups = res["methods"]["input"]
+        assert {"material:steel", "material:white"} <= set(groups)
+        assert 0 < groups["material:steel"]["all"]["pixels"] <= 2 * 16 * 64
+        got[labelled] = {g: groups[g]["all"]["pooled"]["MAE"] for g in groups}
+    assert got[True] == got[False]

@@ -90,6 +90,14 @@ def test_shards_and_worker_counts_give_the_same_batch(tmp_path):
     np.testing.assert_allclose(baseline[:3, 3], [cam["sensor"]["baseline_m"], 0, 0], atol=1e-12)
     offset = np.linalg.inv(T_rgb) @ T_left  # D415: the colour camera is 15 mm left of it
     np.testing.assert_allclose(offset[:3, 3], [0.01506, 0, 0], atol=1e-9)
+    # Every frame's manifest line carries its scene's objects and material names.
+    for rec in read_manifest(tmp_path / "one"):
+        desc = json.loads((tmp_path / "one" / "scenes" / rec.scene / "scene.json").read_text())
+        kinds = {o["mesh"]["kind"] for o in desc["objects"]}
+        assert rec.labels["objects"] == sorted(kinds)
+        mats = {str(o["material"]["material_id"]): o["material"]["name"] for o in desc["objects"]}
+        mats[str(desc["table"]["material"]["material_id"])] = desc["table"]["material"]["name"]
+        assert rec.labels["materials"] == mats
 
 
 @pytest.mark.blender
