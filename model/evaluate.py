@@ -18,9 +18,10 @@ from model.completers import Completer, get_completer
 from model.inference import NetworkCompleter
 from model.metrics import (
     METRIC_DEFINITIONS,
-    MetricsAccumulator,
+    EvalItem,
     definitions_markdown,
     markdown_table,
+    score_items,
 )
 from model.plots import line_plot, save_rgb
 from realdata.colormap import colorize
@@ -121,10 +122,8 @@ def evaluate(
     (out / "figures").mkdir(parents=True, exist_ok=True)
     completers: list[Completer] = [get_completer(b) for b in baselines]
     completers.append(NetworkCompleter(checkpoint, device, flip=flip))
-    metrics = {c.name: MetricsAccumulator() for c in completers}
-    seconds = dict.fromkeys(metrics, 0.0)
-    fig_paths = []
-    n = 0
+    seconds = {c.name: 0.0 for c in completers}
+    fig_paths: list[str] = []
     skipped = []
     labels: dict[str, dict] = {}  # scene -> labels, for datasets without them in the manifest
     by_depth = {c.name: ErrorByDepth() for c in completers}
@@ -133,37 +132,49 @@ def evaluate(
         report_broken_frame(rec, err)
         skipped.append({"frame": rec.id, "error": str(err)})
 
-    total = sum(1 for r in read_manifest(data) if r.split == split)
-    t_start = time.perf_counter()
-    for frame in _iter_eval_frames(data, split, skip):
-        _progress(n, total, time.perf_counter() - t_start)
-        material = frame.extras.get("material")
-        names = (
-            material_names(frame_labels(data, frame.record, labels))
-            if material is not None
-            else None
-        )
-        preds = {}
-        for c in completers:
-            t0 = time.perf_counter()
-            preds[c.name] = c.complete(frame.rgb, frame.depth_raw, frame.camera)
-            seconds[c.name] += time.perf_counter() - t0
-            metrics[c.name].add(
-                preds[c.name],
+    def items():
+        for frame in _iter_eval_frames(data, split, skip):
+            material = frame.extras.get("material")
+            names = None
+            if material is not None:
+                names = material_names(frame_labels(data, frame.record, labels))
+            yield EvalItem(
                 frame.depth_raw,
                 frame.depth_gt,
-                domain=frame.record.domain,
+                frame.record.domain,
+                frame,
+                instance=frame.extras.get("instance"),
                 material=material,
                 material_names=names,
-                instance=frame.extras.get("instance"),
             )
-            by_depth[c.name].add(preds[c.name], frame.depth_raw, frame.depth_gt)
+
+    def timed(c: Completer):
+        def predict(item: EvalItem) -> np.ndarray:
+            t0 = time.perf_counter()
+            f = item.source
+            pred = c.complete(f.rgb, f.depth_raw, f.camera)
+            seconds[c.name] += time.perf_counter() - t0
+            return pred
+
+        return predict
+
+    def after(item: EvalItem, preds: dict[str, np.ndarray]) -> None:
+        nonlocal n
+        for name, pred in preds.items():
+            by_depth[name].add(pred, item.depth_raw, item.depth_gt)
         if n < figures:
-            fig = sample_figure(frame.rgb, frame.depth_raw, preds["network"], frame.depth_gt, 0.02)
-            p = out / "figures" / f"{frame.record.id.replace('/', '__')}.png"
+            f = item.source
+            fig = sample_figure(f.rgb, f.depth_raw, preds["network"], f.depth_gt, 0.02)
+            p = out / "figures" / f"{f.record.id.replace('/', '__')}.png"
             cv2.imwrite(str(p), fig[..., ::-1])
             fig_paths.append(p.relative_to(out).as_posix())
         n += 1
+        _progress(n, total, time.perf_counter() - t_start)
+
+    n = 0
+    total = sum(1 for r in read_manifest(data) if r.split == split)
+    t_start = time.perf_counter()
+    metrics = score_items(items(), {c.name: timed(c) for c in completers}, after)
     _progress(n, total, time.perf_counter() - t_start, end=True)
     if n == 0:
         raise ValueError(f"{data / 'frames.jsonl'}: no frames in split {split!r}")

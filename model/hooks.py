@@ -193,22 +193,30 @@ class Evaluator:
         return result
 
     def _metrics(self, predict, grid: bool = False) -> dict:
-        """One pass over the val frames: ``MetricsAccumulator.result()`` of ``predict``."""
-        from model.metrics import MetricsAccumulator
+        """One pass over the val frames (:func:`model.metrics.score_items`, the loop of ``model
+        evaluate``): ``MetricsAccumulator.result()`` of ``predict(batch of one)``."""
+        from model.metrics import EvalItem, score_items
 
-        acc = MetricsAccumulator()
-        first = None
-        for i in self.indices:
-            s = self.data[i]
-            b = {k: v[None].to(self.dev) for k, v in s.items()}
-            pred = predict(b)[0, 0].float().cpu().numpy()
-            raw, gt = s["depth_raw"][0].numpy(), s["depth_gt"][0].numpy()
-            parts = s["parts"][0].numpy().astype(np.uint8)
-            acc.add(pred, raw, gt, domain=self.data.domains[i], instance=parts)
-            if first is None:
-                first = (s, pred)
+        def items():
+            for i in self.indices:
+                s = self.data[i]
+                raw, gt = s["depth_raw"][0].numpy(), s["depth_gt"][0].numpy()
+                parts = s["parts"][0].numpy().astype(np.uint8)
+                yield EvalItem(raw, gt, self.data.domains[i], s, instance=parts)
+
+        def method(item: EvalItem) -> np.ndarray:
+            b = {k: v[None].to(self.dev) for k, v in item.source.items()}
+            return predict(b)[0, 0].float().cpu().numpy()
+
+        first = []
+
+        def keep_first(item: EvalItem, preds: dict) -> None:
+            if not first:
+                first.append((item.source, preds["net"]))
+
+        acc = score_items(items(), {"net": method}, keep_first if grid else None)["net"]
         if grid:
-            self.grid = sample_grid(*first) if first is not None else None
+            self.grid = sample_grid(*first[0]) if first else None
         return acc.result()
 
     def _summary(self, r: dict) -> dict:

@@ -39,7 +39,8 @@ the frame's labels (:func:`realdata.frames.frame_labels`); an id without a name 
 labelled by its number (``material:7``).
 
 Modules: :mod:`~model.metrics.regions` (definitions, regions, one frame),
-:mod:`~model.metrics.accumulator`, :mod:`~model.metrics.tables`.
+:mod:`~model.metrics.accumulator`, :mod:`~model.metrics.tables`, :mod:`~model.metrics.scoring`
+(the evaluation loop of the trainer and ``model evaluate``).
 """
 
 from model.metrics.accumulator import MetricsAccumulator
@@ -59,12 +60,14 @@ from model.metrics.regions import (
     compute_metrics,
     region_masks,
 )
+from model.metrics.scoring import EvalItem, score_items
 from model.metrics.tables import definitions_markdown, markdown_table
 
 __all__ = [
     "AVERAGES",
     "DELTA_KEYS",
     "DELTA_THRESHOLDS",
+    "EvalItem",
     "GROUP_DEFINITIONS",
     "MATERIAL_NONE",
     "METRIC_DEFINITIONS",
@@ -79,4 +82,5 @@ __all__ = [
     "definitions_markdown",
     "markdown_table",
     "region_masks",
+    "score_items",
 ]
