@@ -42,6 +42,8 @@ from typing import Literal
 import cv2
 import numpy as np
 
+from realdata.registry import Registry
+
 KINDS = ("uniform", "low_texture", "high_gradient", "combined")
 
 
@@ -220,12 +222,15 @@ def combined(
     return _apply(depth, uniform_keep(left, cfg, rng))
 
 
-SPARSIFIERS: dict[str, Callable[..., np.ndarray]] = {
-    "uniform": uniform,
-    "low_texture": low_texture,
-    "high_gradient": high_gradient,
-    "combined": combined,
-}
+SPARSIFIERS: Registry[Callable[..., np.ndarray]] = Registry(
+    "sparsifier",
+    {
+        "uniform": uniform,
+        "low_texture": low_texture,
+        "high_gradient": high_gradient,
+        "combined": combined,
+    },
+)
 
 
 def sparsify(
@@ -236,8 +241,4 @@ def sparsify(
     The result is the input depth where kept and 0 in the holes; the same ``cfg``, inputs and
     generator state give the same result.
     """
-    try:
-        fn = SPARSIFIERS[cfg.kind]
-    except KeyError:
-        raise ValueError(f"unknown sparsifier {cfg.kind!r} (known: {list(SPARSIFIERS)})") from None
-    return fn(depth, rgb, cfg, rng)
+    return SPARSIFIERS.lookup(cfg.kind)(depth, rgb, cfg, rng)

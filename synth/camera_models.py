@@ -27,6 +27,7 @@ import yaml
 
 from realdata.camera import Intrinsics
 from realdata.config import ConfigError, from_dict
+from realdata.registry import Registry
 from synth import d415
 from synth.scenes import SensorSpec
 
@@ -177,7 +178,9 @@ D435 = StereoCameraModel(
     # Global-shutter OV9282 imagers: larger pixels than the D415's OV2740.
     response=IRResponseConfig(full_well_e=12000.0, read_noise_e=5.0),
 )
-CAMERA_PRESETS: dict[str, StereoCameraModel] = {"d415": D415, "d435": D435}
+CAMERA_PRESETS: Registry[StereoCameraModel] = Registry(
+    "camera preset", {"d415": D415, "d435": D435}
+)
 
 
 def load_camera_model(name_or_path: str) -> StereoCameraModel:
@@ -187,7 +190,7 @@ def load_camera_model(name_or_path: str) -> StereoCameraModel:
     differ; nested sections (``pattern``, ``response``) are merged field by field.
     """
     if name_or_path in CAMERA_PRESETS:
-        return CAMERA_PRESETS[name_or_path]
+        return CAMERA_PRESETS.lookup(name_or_path)
     path = Path(name_or_path)
     if not path.is_file():
         raise ConfigError(
@@ -207,7 +210,7 @@ def load_camera_model(name_or_path: str) -> StereoCameraModel:
             raise ConfigError(
                 f"{path}: base {base_name!r} is not a preset ({sorted(CAMERA_PRESETS)})"
             )
-        base = dataclasses.asdict(CAMERA_PRESETS[base_name])
+        base = dataclasses.asdict(CAMERA_PRESETS.lookup(base_name))
     for key, value in data.items():
         if isinstance(value, dict) and isinstance(base.get(key), dict):
             base[key] = {**base[key], **value}

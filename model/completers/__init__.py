@@ -29,6 +29,7 @@ from model.completers.colorization import ColorizationFill, colorization_fill
 from model.completers.ip_basic import IPBasicFill, ip_basic_fill
 from model.completers.joint_bilateral import JointBilateralFill, joint_bilateral_fill
 from model.completers.simple import NearestFill, RawInput, TeleaFill, nearest_fill, telea_fill
+from realdata.registry import Registry
 
 __all__ = [
     "COMPLETERS",
@@ -50,21 +51,25 @@ __all__ = [
     "telea_fill",
 ]
 
-COMPLETERS: dict[str, type] = {
-    c.name: c
-    for c in (RawInput, NearestFill, TeleaFill, IPBasicFill, ColorizationFill, JointBilateralFill)
-}
+COMPLETERS: Registry[type] = Registry(
+    "completer",
+    {
+        c.name: c
+        for c in (
+            RawInput,
+            NearestFill,
+            TeleaFill,
+            IPBasicFill,
+            ColorizationFill,
+            JointBilateralFill,
+        )
+    },
+)
 
 
 def get_completer(name: str, **params) -> Completer:
     """The completer registered as ``name``, built with ``params`` (its constructor keywords)."""
-    try:
-        cls = COMPLETERS[name]
-    except KeyError:
-        raise ValueError(
-            f"unknown completer {name!r}; known: {', '.join(sorted(COMPLETERS))}"
-        ) from None
-    return cls(**params)
+    return COMPLETERS.lookup(name)(**params)
 
 
 FILLS = ("none", "nearest", "telea", "ip_basic", "colorization", "joint_bilateral")

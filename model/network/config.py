@@ -71,8 +71,7 @@ class ModelConfig:
     """Output channels of the decoder levels, coarsest (stride 16) to finest (stride 1)."""
 
     def __post_init__(self):
-        if self.encoder not in ENCODERS:
-            raise ValueError(f"unknown encoder {self.encoder!r} (known: {sorted(ENCODERS)})")
+        ENCODERS.check(self.encoder)
         bad = [i for i in self.inputs if i not in INPUTS]
         if bad or not self.inputs or len(set(self.inputs)) != len(self.inputs):
             raise ValueError(f"inputs must be distinct names from {INPUTS}, got {self.inputs}")

@@ -11,6 +11,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from model.network.backbones import VGG, ResNet, load_torchvision_state
+from realdata.registry import Registry
 
 INPUTS = ("rgb", "depth", "mask")
 """The network's input names, in channel order."""
@@ -156,9 +157,12 @@ class VGGEncoder(nn.Module):
         return EncoderOutput(skips, y, indices)
 
 
-ENCODERS: dict[str, Callable[[tuple[str, ...], str, float], nn.Module]] = {
-    "resnet18": lambda i, w, k: ResNetEncoder(ResNet("resnet18", k), i, w),
-    "resnet34": lambda i, w, k: ResNetEncoder(ResNet("resnet34", k), i, w),
-    "resnet50": lambda i, w, k: ResNetEncoder(ResNet("resnet50", k), i, w),
-    "vgg16": lambda i, w, k: VGGEncoder(VGG(), i, w),
-}
+ENCODERS: Registry[Callable[[tuple[str, ...], str, float], nn.Module]] = Registry(
+    "encoder",
+    {
+        "resnet18": lambda i, w, k: ResNetEncoder(ResNet("resnet18", k), i, w),
+        "resnet34": lambda i, w, k: ResNetEncoder(ResNet("resnet34", k), i, w),
+        "resnet50": lambda i, w, k: ResNetEncoder(ResNet("resnet50", k), i, w),
+        "vgg16": lambda i, w, k: VGGEncoder(VGG(), i, w),
+    },
+)

@@ -52,7 +52,8 @@ class DepthCompletionNet(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.cfg = cfg
-        self.encoder = ENCODERS[cfg.encoder](tuple(cfg.inputs), cfg.encoder_weights, cfg.width)
+        build = ENCODERS.lookup(cfg.encoder)
+        self.encoder = build(tuple(cfg.inputs), cfg.encoder_weights, cfg.width)
         info: EncoderInfo = self.encoder.info
         self.in_channels = sum(INPUT_CHANNELS[i] for i in cfg.inputs)
         cin = info.bottom_channels

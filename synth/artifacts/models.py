@@ -11,12 +11,14 @@ metres plus the images and ``camera.json`` sensor entries that model adds.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 import numpy as np
 
 from realdata.frames import BEYOND_FORMAT_KEY, SYNTHETIC_DEPTH_SCALE, drop_beyond_format
+from realdata.registry import Registry
 from synth.artifacts import GeometryPasses, SensorView
 from synth.artifacts.active_stereo import ActiveStereoConfig, ActiveStereoSimulator
 from synth.artifacts.parametric import ParametricConfig
@@ -127,10 +129,22 @@ class ArtifactsConfig:
         """The configured model for scene ``spec``. ``camera``: the camera model the scene was
         drawn for (a preset or a YAML path) and ``threads``: the render threads, each used by
         the active-stereo simulator unless its own config sets it."""
-        if self.model == "active_stereo":
-            cfg = self.active_stereo
-            cfg = dataclasses.replace(
-                cfg, camera=cfg.camera or camera, threads=cfg.threads or threads
-            )
-            return ActiveStereoModel(spec, cfg)
-        return ParametricModel(spec, self.parametric)
+        return ARTIFACT_MODELS.lookup(self.model)(self, spec, camera, threads)
+
+
+def _active_stereo(cfg: ArtifactsConfig, spec: SceneSpec, camera: str, threads: int):
+    sub = cfg.active_stereo
+    sub = dataclasses.replace(sub, camera=sub.camera or camera, threads=sub.threads or threads)
+    return ActiveStereoModel(spec, sub)
+
+
+ARTIFACT_MODELS: Registry[Callable[[ArtifactsConfig, SceneSpec, str, int], ArtifactModel]] = (
+    Registry(
+        "artifact model",
+        {
+            "parametric": lambda cfg, spec, camera, threads: ParametricModel(spec, cfg.parametric),
+            "active_stereo": _active_stereo,
+        },
+    )
+)
+"""``ArtifactsConfig.model`` -> a builder ``(config, spec, camera, threads) -> model``."""

@@ -130,6 +130,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import trimesh
 
+from realdata.registry import Registry
 from synth.parts import first, sheet, turned
 from synth.parts.family import ANGLE_PARAMS, COUNT_PARAMS, Params, PartFamily
 
@@ -142,7 +143,7 @@ _ORDER = ("box", "l_bracket", "hex_nut", "washer", "flange", "shaft", "u_bracket
           "bearing_ring", "hinge", "hex_key")  # fmt: skip
 _BY_NAME = {f.name: f for f in (*first.FAMILIES, *sheet.FAMILIES, *turned.FAMILIES)}
 assert set(_BY_NAME) == set(_ORDER), "a family module and the registry order disagree"
-FAMILIES: dict[str, PartFamily] = {name: _BY_NAME[name] for name in _ORDER}
+FAMILIES: Registry[PartFamily] = Registry("part family", {name: _BY_NAME[name] for name in _ORDER})
 """Every procedural family by name, in registry order."""
 PART_FAMILIES = {name: f.build for name, f in FAMILIES.items()}
 """name -> builder (a view of :data:`FAMILIES`)."""
@@ -167,9 +168,7 @@ __all__ = [
 
 
 def _family(kind: str) -> PartFamily:
-    if kind not in FAMILIES:
-        raise KeyError(f"unknown part family {kind!r} (known: {sorted(FAMILIES)})")
-    return FAMILIES[kind]
+    return FAMILIES.lookup(kind)
 
 
 def constrain_params(kind: str, p: Params) -> Params:

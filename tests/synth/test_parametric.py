@@ -145,3 +145,21 @@ def test_the_artifacts_config_sets_up_the_model_that_render_calls(artifact_scene
     assert got.extras == {} and got.sensor == {}
     assert (got.depth_raw == 0).any() and (got.depth_raw > 0).any()  # holes and measurements
     model.close()
+
+
+def test_the_artifacts_config_sets_up_the_active_stereo_model_with_the_scenes_camera(
+    artifact_scenes,
+):
+    from synth.artifacts.active_stereo import ActiveStereoConfig
+    from synth.artifacts.models import ActiveStereoModel, ArtifactsConfig
+
+    spec = artifact_scenes.scene(0)
+    cfg = ArtifactsConfig(model="active_stereo")
+    model = cfg.setup(spec, camera="d415", threads=1)
+    assert isinstance(model, ActiveStereoModel)
+    assert model.simulator.cfg.camera == "d415" and model.simulator.cfg.threads == 1
+    model.close()
+    # The config's own camera wins over the scene's: a D435 refuses a scene drawn for a D415.
+    own = ArtifactsConfig(model="active_stereo", active_stereo=ActiveStereoConfig(camera="d435"))
+    with pytest.raises(ValueError, match="is not that of camera model 'd435'"):
+        own.setup(spec, camera="d415", threads=1)
