@@ -16,8 +16,6 @@ import numpy as np
 from realdata.colormap import colorize
 from realdata.frames import write_png
 from synth.artifacts import GeometryPasses
-from synth.artifacts.models import sensor_view
-from synth.artifacts.parametric import degrade
 from synth.blender import render_scene
 from synth.render import SynthConfig, artifact_rng, material_maps
 from synth.sampler import sample_scene
@@ -32,17 +30,29 @@ def _caption(img: np.ndarray, text: str, y: int) -> None:
     cv2.putText(img, text, (4, y), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 255), 1, cv2.LINE_AA)
 
 
+def first_view(cfg: SynthConfig, seed: int, k: int):
+    """Scene ``k`` of the batch ``seed``: ``(spec, passes, depth_raw)`` of its first view, the
+    measured depth (H, W) float32 metres made by the configured artifact model with the draw
+    ``synth render`` makes for that view."""
+    spec = sample_scene(cfg.scene, seed, k)
+    one_view = dataclasses.replace(spec, views=spec.views[:1])
+    with tempfile.TemporaryDirectory() as tmp:
+        p = render_scene(one_view, cfg.render, Path(tmp))[spec.views[0].name]
+    _, metallic, rough = material_maps(spec, p)
+    geo = GeometryPasses(p.depth, p.normals, p.instance, metallic, rough)
+    model = cfg.artifacts.setup(one_view, camera=cfg.scene.sensor, threads=cfg.render.threads)
+    try:
+        raw = model.degrade(0, geo, artifact_rng(seed, k, 0)).depth_raw
+    finally:
+        model.close()
+    return spec, p, raw
+
+
 def contact_sheet(cfg: SynthConfig, seed: int, scenes: int = 16, columns: int = 4) -> np.ndarray:
     """(rows * 2H, columns * W, 3) uint8 sheet of the first view of ``scenes`` scenes."""
     tiles = []
     for k in range(scenes):
-        spec = sample_scene(cfg.scene, seed, k)
-        one_view = dataclasses.replace(spec, views=spec.views[:1])
-        with tempfile.TemporaryDirectory() as tmp:
-            p = render_scene(one_view, cfg.render, Path(tmp))[spec.views[0].name]
-        _, metallic, rough = material_maps(spec, p)
-        geo = GeometryPasses(p.depth, p.normals, p.instance, metallic, rough)
-        raw = degrade(geo, sensor_view(spec, 0), cfg.artifacts.parametric, artifact_rng(seed, k, 0))
+        spec, p, raw = first_view(cfg, seed, k)
         valid = p.depth > 0
         lo, hi = np.percentile(p.depth[valid], [1, 99]) if valid.any() else (0.0, 1.0)
         rgb = np.ascontiguousarray(p.rgb)
