@@ -110,6 +110,7 @@ def test_checkpoints_hold_every_state_and_best_follows_the_score(toy_dataset, tm
     from model.train import EvalConfig
 
     cfg = TrainConfig(
+        model=ModelConfig(width=0.25),  # five checkpoints: ~11 MB each, not ~180
         optim=OptimConfig(steps=6, batch_size=2, lr=2e-3, warmup_steps=1),
         eval=EvalConfig(every=2, max_frames=2),
         checkpoint_every=3,
@@ -151,7 +152,7 @@ def test_early_stopping_stops_after_patience_evaluations(toy_dataset, tmp_path):
     # lr ~0 and GroupNorm (no running statistics): the score cannot improve after the first
 
     cfg = TrainConfig(
-        model=ModelConfig(norm="group"),
+        model=ModelConfig(norm="group", width=0.25),
         optim=OptimConfig(steps=20, batch_size=2, lr=1e-12, warmup_steps=1),
         eval=EvalConfig(every=1, max_frames=1, patience=2),
         tensorboard=False,
