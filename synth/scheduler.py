@@ -186,23 +186,29 @@ class ProcessBackend:
 
 
 class RayBackend:
-    """One Ray task per job on a local (``address="auto"``) or existing cluster.
+    """One Ray task per job on a local (``address="auto"``) or existing cluster; the one Ray
+    runner of the project (scene renders, and ``model ablate --ray``'s training runs).
 
-    The dataset folder must be on a file system that every Ray node sees.
+    The dataset folder must be on a file system that every Ray node sees. ``gpus_per_task``
+    GPUs are reserved per task (Ray sets ``CUDA_VISIBLE_DEVICES`` in it). A Ray instance this
+    backend started is shut down by :meth:`close`; one already running is left as it is.
     """
 
     def __init__(self, job: Callable[[int], Any], address: str, slots: int, cpus_per_task: float,
-                 timeout_s: float):  # fmt: skip
+                 timeout_s: float, gpus_per_task: float = 0.0):  # fmt: skip
         import ray
 
         self.ray = ray
-        if not ray.is_initialized():
+        self.started = not ray.is_initialized()
+        if self.started:
             if address == "auto":
                 ray.init(num_cpus=max(1, int(slots * cpus_per_task)), include_dashboard=False,
                          log_to_driver=False)  # fmt: skip
             else:
                 ray.init(address=address, log_to_driver=False)
-        self.remote = ray.remote(num_cpus=cpus_per_task, max_retries=0)(_call)
+        self.remote = ray.remote(num_cpus=cpus_per_task, num_gpus=gpus_per_task, max_retries=0)(
+            _call
+        )
         self.job_ref = ray.put(job)
         self.slots = slots
         self.timeout_s = timeout_s
@@ -239,7 +245,8 @@ class RayBackend:
         return results
 
     def close(self) -> None:
-        pass
+        if self.started:
+            self.ray.shutdown()
 
 
 def run_jobs(backend, indices: list[int], retries: int = 1) -> Iterator[JobResult]:

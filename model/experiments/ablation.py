@@ -3,6 +3,8 @@ set's baseline (the paper's ablation figure and table)."""
 
 from __future__ import annotations
 
+import functools
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -207,19 +209,24 @@ def _ablation_md(result: dict) -> str:
     return text + "\n![training curves](curves.png)\n"
 
 
-def _train_task(cfg: TrainConfig, data, run_dir: str, device: str, threads: int) -> str:
-    """One Ray task: a run with ``threads`` torch CPU threads (the task's share)."""
+def _train_job(
+    cfgs: list[TrainConfig], data, run_dirs: list[str], device: str, threads: int, index: int
+) -> str:
+    """Job ``index`` of :func:`_run_ray`: run ``index`` with ``threads`` torch CPU threads (the
+    task's share)."""
     import torch
 
     torch.set_num_threads(max(1, threads))
-    train(cfg, data, run_dir, device=device)
-    return run_dir
+    train(cfgs[index], data, run_dirs[index], device=device)
+    return run_dirs[index]
 
 
 def _run_ray(cfgs: dict[str, TrainConfig], data, root: Path, device: str) -> None:
-    """Each config as one Ray task on a local Ray instance, sharing CPUs (and GPUs) evenly."""
-    import ray as ray_mod
+    """Each config as one Ray task on a local Ray instance (:class:`synth.scheduler.RayBackend`,
+    the renderer's), sharing CPUs (and GPUs) evenly; raises if a run failed."""
     import torch
+
+    from synth.scheduler import RayBackend, run_jobs
 
     n = len(cfgs)
     ncpu = os.cpu_count() or 1
@@ -229,14 +236,17 @@ def _run_ray(cfgs: dict[str, TrainConfig], data, root: Path, device: str) -> Non
     if resolve_device(device).type == "cuda":
         gpus = min(1.0, torch.cuda.device_count() / n)
         task_device = "cuda"  # Ray sets CUDA_VISIBLE_DEVICES per task
-    started = not ray_mod.is_initialized()
-    if started:
-        ray_mod.init(num_cpus=ncpu, include_dashboard=False, ignore_reinit_error=True)
-    try:
-        task = ray_mod.remote(num_cpus=cpus, num_gpus=gpus, max_retries=0)(_train_task)
-        refs = [task.remote(c, data, str(root / name), task_device, cpus) for name, c in
-                cfgs.items()]  # fmt: skip
-        ray_mod.get(refs)
-    finally:
-        if started:
-            ray_mod.shutdown()
+    names = list(cfgs)
+    job = functools.partial(
+        _train_job, [cfgs[k] for k in names], data, [str(root / k) for k in names], task_device,
+        cpus,
+    )  # fmt: skip
+    backend = RayBackend(job, "auto", slots=n, cpus_per_task=cpus, timeout_s=math.inf,
+                         gpus_per_task=gpus)  # fmt: skip
+    failed = [r for r in run_jobs(backend, list(range(n)), retries=0) if not r.ok]
+    if failed:
+        raise RuntimeError(
+            "; ".join(
+                f"{root / names[r.index]}: {(r.error or '').splitlines()[-1]}" for r in failed
+            )
+        )

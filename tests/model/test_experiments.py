@@ -85,6 +85,21 @@ def _leaves(d: dict, prefix: str = "") -> dict:
     return out
 
 
+def test_ablate_on_ray_runs_each_config_as_a_task_of_the_renderers_runner(datasets, tmp_path):
+    pytest.importorskip("ray")
+    sets = tmp_path / "configs" / "incremental"
+    sets.mkdir(parents=True)
+    for name in ("unet", "mask"):
+        shutil.copy(ROOT / "configs" / "ablation" / "incremental" / f"{name}.yaml", sets)
+    res = ablate(sets, datasets["real"], tmp_path / "out", device="cpu", steps=2, overrides=TINY,
+                 ray=True)  # fmt: skip
+    assert all(r["trained"] and r["step"] == 2 for r in res["rows"])
+    assert all(len(read_log(tmp_path / "out" / "incremental" / n)) == 2 for n in ("unet", "mask"))
+    import ray
+
+    assert not ray.is_initialized()  # the runner shut down the instance it started
+
+
 def test_network_ablation_set_removes_one_switch_of_the_shipped_network_per_run():
     folder = ROOT / "configs" / "ablation" / "network"
     full = _leaves(to_dict(load_config(TrainConfig, ROOT / "configs" / "train" / "learning.yaml")))
