@@ -135,9 +135,23 @@ class Checkpoints(Hook):
             trainer.save(trainer.out / "checkpoints" / f"step_{s.step:07d}.pt")
 
 
+class TensorBoardWriter(Hook):
+    """Opens ``trainer.tb`` (``out/tensorboard``, rank 0, when ``cfg.tensorboard``) before
+    training, for the other hooks to write to, and closes it after."""
+
+    def before_train(self, trainer: Trainer) -> None:
+        on = trainer.cfg.tensorboard and trainer.d.main
+        trainer.tb = TensorBoard(trainer.out / "tensorboard") if on else None
+
+    def after_train(self, trainer: Trainer) -> None:
+        if trainer.tb is not None:
+            trainer.tb.close()
+
+
 def default_hooks() -> list[Hook]:
-    """The trainer's own hooks, in their order: the step log, validation, checkpoints."""
-    return [StepLog(), Validation(), Checkpoints()]
+    """The trainer's own hooks, in their order: TensorBoard, the step log, validation,
+    checkpoints."""
+    return [TensorBoardWriter(), StepLog(), Validation(), Checkpoints()]
 
 
 # ----------------------------------------------------------------------------- helpers

@@ -299,7 +299,6 @@ def train(
         world_size=d.world_size,
     )
     loader = build_loader(train_set, sampler, cfg.data.workers, pin_memory=dev.type == "cuda")
-    tr.tb = TensorBoard(out / "tensorboard") if (cfg.tensorboard and d.main) else None
     all_hooks = default_hooks() + [
         h if isinstance(h, Hook) else StepFunction(h) for h in (hooks or [])
     ]
@@ -328,8 +327,6 @@ def train(
     finally:
         for h in all_hooks:
             h.after_train(tr)
-        if tr.tb is not None:
-            tr.tb.close()
     barrier(d)
     evals = out / "eval.jsonl"
     warnings = fill_warnings(read_log(out, "eval.jsonl")) if d.main and evals.exists() else []
