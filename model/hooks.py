@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -285,6 +285,20 @@ def fill_warnings(history: list[dict], tolerance: float = 0.01) -> list[str]:
             f"{ref * 1000:.2f} mm"
         ]
     return []
+
+
+def mixing_hint(domains: Sequence[str], norm: str) -> list[str]:
+    """A hint to add to :func:`fill_warnings`' when a run that did not learn mixed several
+    ``domains`` under BatchNorm (``norm``): batch statistics shared by frames as different as
+    NYUv2's and a sensor's stopped learning on every domain in the sim-to-real runs of
+    docs/experiments.md, and GroupNorm did not."""
+    if norm != "batch" or len(set(domains)) < 2:
+        return []
+    return [
+        f"this run mixes the domains {', '.join(sorted(set(domains)))} under BatchNorm, whose "
+        "batch statistics they share: in docs/experiments.md a 1:1 NYUv2 mix learned nothing "
+        "on any domain with BatchNorm and left the fill with model.norm=group"
+    ]
 
 
 def sample_grid(sample: dict, pred: np.ndarray) -> np.ndarray:

@@ -56,7 +56,14 @@ from model.distributed import (
     init_distributed,
     mean_over_ranks,
 )
-from model.hooks import Hook, StepFunction, TensorBoard, default_hooks, fill_warnings
+from model.hooks import (
+    Hook,
+    StepFunction,
+    TensorBoard,
+    default_hooks,
+    fill_warnings,
+    mixing_hint,
+)
 from model.losses import completion_loss
 from model.network import DepthCompletionNet
 from model.run_log import read_log, truncate_jsonl
@@ -330,6 +337,8 @@ def train(
     barrier(d)
     evals = out / "eval.jsonl"
     warnings = fill_warnings(read_log(out, "eval.jsonl")) if d.main and evals.exists() else []
+    if warnings:
+        warnings += mixing_hint(train_set.domains, cfg.model.norm)
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     ev = tr.evaluator

@@ -255,3 +255,17 @@ def test_evaluate_groups_by_the_frames_material_names(toy_dataset, tmp_path):
         assert 0 < groups["material:steel"]["all"]["pixels"] <= 2 * 16 * 64
         got[labelled] = {g: groups[g]["all"]["pooled"]["MAE"] for g in groups}
     assert got[True] == got[False]
+
+
+def test_a_run_that_did_not_learn_is_named_and_a_batchnorm_mix_gets_a_hint():
+    from model.hooks import fill_warnings, mixing_hint
+
+    fill = {"holes_MAE": 0.02}
+    stuck = [{"holes_MAE": 0.0201, "fill": fill}, {"holes_MAE": 0.0199, "fill": fill}]
+    assert "never left its fill in 2 evaluation(s)" in fill_warnings(stuck)[0]
+    assert "never beat its fill" in fill_warnings([{"holes_MAE": 0.03, "fill": fill}])[0]
+    assert fill_warnings([{"holes_MAE": 0.01, "fill": fill}]) == []
+    hint = mixing_hint(["real", "nyuv2", "real"], "batch")
+    assert len(hint) == 1 and "nyuv2, real under BatchNorm" in hint[0]
+    assert "model.norm=group" in hint[0]
+    assert mixing_hint(["real", "nyuv2"], "group") == [] and mixing_hint(["real"], "batch") == []
