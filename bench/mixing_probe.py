@@ -8,7 +8,8 @@ For every source: the per-sample centred depth input the network sees (|fill - m
 over 40 training crops of 128x160 with the default seed) and the residual its holes ask for
 (|truth - fill| in cm); for every checkpoint and source split: the mean |prediction - fill| on
 the holes (how far the network moves off its fill) and the holes MAE of network and fill, in
-mm. Prints a markdown table; docs/experiments.md ("Sim-to-real with the shipped network").
+mm, and the gradient norm one batch of the source gives (``--config``'s loss). Prints markdown
+tables; docs/experiments.md ("Sim-to-real with the shipped network").
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ sys.path.insert(0, str(ROOT))
 
 from model.checkpoint import load_network  # noqa: E402
 from model.data import AugmentConfig, MixedDataset, SourceConfig  # noqa: E402
+from model.losses import LossConfig, completion_loss  # noqa: E402
+from model.train_config import TrainConfig  # noqa: E402
+from realdata.config import load_config  # noqa: E402
 
 
 def input_stats(path: str, domain: str, fill: str, crops: int = 40) -> dict:
@@ -63,11 +67,31 @@ def moves(net, path: str, domain: str, split: str) -> dict:
             (("off_fill", off), ("net", e_net), ("fill", e_fill))}  # fmt: skip
 
 
+def grad_norms(net, path: str, domain: str, loss: LossConfig, batches: int = 3) -> float:
+    """Mean gradient norm (all parameters, train mode) of the training loss on ``batches``
+    one-domain batches of 8 crops of 128x160 from ``path``: how hard each source pulls."""
+    aug = AugmentConfig(crop_hw=(128, 160), hflip=True)
+    ds = MixedDataset((SourceConfig(path, domain=domain),), "train", net.cfg.fill, aug, True)
+    net.train()
+    norms = []
+    for r in range(batches):
+        samples = [ds[((r * 8 + k) % len(ds), 1000 + r * 8 + k)] for k in range(8)]
+        b = {k: torch.stack([s[k] for s in samples]) for k in samples[0]}
+        net.zero_grad()
+        total, _ = completion_loss(loss, b, net(b["rgb"], b["fill"], b["mask"]))
+        total.backward()
+        norms.append(torch.cat([p.grad.flatten() for p in net.parameters() if p.grad is not None])
+                     .norm().item())  # fmt: skip
+    net.eval()
+    return float(np.mean(norms))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--source", action="append", required=True, metavar="DOMAIN=PATH")
     ap.add_argument("--checkpoint", action="append", default=[])
     ap.add_argument("--fill", default="joint_bilateral")
+    ap.add_argument("--config", default="configs/train/learning.yaml", help="its loss is used")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     sources = [tuple(s.split("=", 1)) for s in args.source]
@@ -81,13 +105,19 @@ def main(argv: list[str] | None = None) -> int:
     for ck in args.checkpoint:
         net = load_network(ck).eval()
         print(f"\n`{ck}`\n")
-        print("| source | split | mean \\|pred - fill\\| on holes | network MAE | fill MAE |")
-        print("|---|---|---:|---:|---:|")
+        print("| source | split | mean \\|pred - fill\\| on holes | network MAE | fill MAE | "
+              "gradient norm of a batch |")  # fmt: skip
+        print("|---|---|---:|---:|---:|---:|")
+        loss = load_config(TrainConfig, args.config).loss
+        # every evaluation first: the gradient pass runs in train mode, which moves
+        # BatchNorm's running statistics
+        scored = {(d, sp): moves(net, p, d, sp) for d, p in sources for sp in ("train", "val")}
         for dom, path in sources:
+            g = grad_norms(net, path, dom, loss)
             for split in ("train", "val"):
-                m = moves(net, path, dom, split)
+                m = scored[(dom, split)]
                 row = f"{m['off_fill']:.2f} | {m['net']:.2f} | {m['fill']:.2f}"
-                print(f"| {dom} | {split} | {row} |")
+                print(f"| {dom} | {split} | {row} | {f'{g:.4f}' if split == 'train' else ''} |")
     return 0
 
 
