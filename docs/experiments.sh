@@ -37,3 +37,17 @@ if [ -n "${PILE:-}" ]; then
     --out "$OUT/ablation/network_extra/paper_loss" --device cpu --set optim.steps=450 \
     eval.every=150 tensorboard=false loss.hole_share=null loss.criterion=l1
 fi
+# The rows one seed could not tell from noise, over 3 seeds (docs/experiments.md, "Ablation of
+# the shipped network"): PILE as above, OUT_SEEDS the runs' folder.
+if [ -n "${PILE:-}" ] && [ -n "${OUT_SEEDS:-}" ]; then
+  A=configs/ablation/network
+  for S in 0 1 2; do
+    $BIN/model ablate --set $A/full.yaml $A/rgb.yaml $A/redegrade.yaml --data "$PILE" \
+      --out "$OUT_SEEDS/seed$S" --steps 450 --device cpu --set-override eval.every=150 \
+      tensorboard=false seed=$S
+    $BIN/model train --config $A/full.yaml --data "$PILE" --out "$OUT_SEEDS/seed$S/paper_loss" \
+      --device cpu --set optim.steps=450 eval.every=150 tensorboard=false loss.hole_share=null \
+      loss.criterion=l1 seed=$S
+  done
+  $BIN/python bench/ablation_seeds.py "$OUT_SEEDS" --out docs/experiments/ablation_seeds.md
+fi
