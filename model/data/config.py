@@ -120,6 +120,12 @@ class AugmentConfig:
     sample without part holes or without a ``parts`` label always gets a uniform window. Part
     holes are a few percent of a frame's pixels: focused windows put more of them, and more
     distinct ones, in each batch."""
+    transfer_holes: float = 0.0
+    """Probability in [0, 1] that a training sample also gets the holes of another frame of its
+    source (its stored measurement's holes, mirrored and shifted circularly by random amounts),
+    laid over its own before the crop; its fill is then made anew. Such holes do not follow the
+    scene's geometry, as in hole-transfer validation of real sensors
+    (:mod:`realdata.hole_transfer`), where holes learned only at metal edges do not hold."""
 
     def __post_init__(self) -> None:
         ch, cw = self.crop_hw
@@ -134,6 +140,8 @@ class AugmentConfig:
             raise ValueError(f"color_jitter must be in [0, 1), got {self.color_jitter}")
         if not 0.0 <= self.focus_part_holes <= 1.0:
             raise ValueError(f"focus_part_holes must be in [0, 1], got {self.focus_part_holes}")
+        if not 0.0 <= self.transfer_holes <= 1.0:
+            raise ValueError(f"transfer_holes must be in [0, 1], got {self.transfer_holes}")
 
 
 @dataclass(frozen=True)

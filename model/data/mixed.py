@@ -7,6 +7,7 @@ from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 
@@ -243,6 +244,30 @@ class MixedDataset(torch.utils.data.Dataset):
         out["mask"] = (out["depth_raw"] > 0).float()
         return out
 
+    def _transferred_holes(self, i: int, sample: dict, rng: np.random.Generator) -> dict:
+        """``sample`` with the holes of another frame of its source laid over its own (see
+        :attr:`AugmentConfig.transfer_holes`), without ``fill``; ``sample`` itself if its
+        source has one frame."""
+        si = self._entries[i].source
+        others = [j for j, e in enumerate(self._entries) if e.source == si and j != i]
+        if not others:
+            return sample
+        j = others[int(rng.integers(len(others)))]
+        holes = (self.base_sample(j)["depth_raw"][0] <= 0).numpy()
+        h, w = sample["depth_raw"].shape[1:]
+        if holes.shape != (h, w):
+            holes = cv2.resize(holes.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
+        if rng.random() < 0.5:
+            holes = holes[:, ::-1]
+        if rng.random() < 0.5:
+            holes = holes[::-1]
+        holes = np.roll(holes, (int(rng.integers(h)), int(rng.integers(w))), axis=(0, 1))
+        keep = torch.from_numpy(np.ascontiguousarray(~holes.astype(bool)))[None]
+        out = {k: v for k, v in sample.items() if k != "fill"}
+        out["depth_raw"] = sample["depth_raw"] * keep
+        out["mask"] = (out["depth_raw"] > 0).float()
+        return out
+
     def __getitem__(self, key: int | tuple[int, int]) -> dict[str, torch.Tensor]:
         if isinstance(key, tuple):
             i, seed = int(key[0]), int(key[1])
@@ -250,6 +275,12 @@ class MixedDataset(torch.utils.data.Dataset):
             fresh = self.redegradable(i)
             if fresh:
                 sample = self._redegraded(i, sample, seed)
+            share = self.augment.transfer_holes if self.augment is not None else 0.0
+            if share > 0:
+                rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))
+                if rng.random() < share:
+                    sample = self._transferred_holes(i, sample, rng)
+                    fresh = True
             if self.augment is not None:
                 sample = augment_sample(sample, self.augment, np.random.default_rng(seed))
             if fresh:

@@ -409,3 +409,32 @@ def test_colour_jitter_changes_rgb_only():
     assert float(out["rgb"].min()) >= 0 and float(out["rgb"].max()) <= 1
     for k in ("depth_raw", "mask", "fill", "depth_gt"):
         assert torch.equal(out[k], base[k]), k
+
+
+def test_transferred_holes_add_another_frames_holes_and_refill(sources):
+    """With ``transfer_holes`` 1 every training sample keeps its own holes, gains holes it did
+    not have (another frame's, moved), and its fill is made anew for them; the same seed gives
+    the same sample, and 0 leaves samples as they were."""
+    from model.completers import fill_depth
+
+    src = sources[:1]
+    plain = MixedDataset(src, "train", augment=AugmentConfig(hflip=False))
+    moved = MixedDataset(src, "train", augment=AugmentConfig(hflip=False, transfer_holes=1.0))
+    gained = 0
+    for i in range(len(plain)):
+        a, b = plain[(i, 7 + i)], moved[(i, 7 + i)]
+        assert torch.equal(a["depth_gt"], b["depth_gt"]) and torch.equal(a["rgb"], b["rgb"])
+        own = a["depth_raw"] <= 0
+        assert (b["depth_raw"][own] <= 0).all()  # its own holes stay
+        kept = b["depth_raw"] > 0
+        assert torch.equal(b["depth_raw"][kept], a["depth_raw"][kept])  # nothing invented
+        assert torch.equal(b["mask"], kept.float())
+        gained += int(((b["depth_raw"] <= 0) & ~own).sum())
+        rgb = (b["rgb"].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+        want = fill_depth("nearest", rgb, b["depth_raw"][0].numpy())
+        np.testing.assert_array_equal(b["fill"][0].numpy(), want)
+        for k, v in moved[(i, 7 + i)].items():
+            assert torch.equal(v, b[k]), k
+    assert gained > 0.01 * len(plain) * plain[0]["depth_raw"].numel()
+    with pytest.raises(ValueError, match="transfer_holes"):
+        AugmentConfig(transfer_holes=1.5)
