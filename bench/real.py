@@ -8,7 +8,10 @@ Scores on the two sets of ``bench/real_set.py``, both made by real sensors only:
 frame; truth = that frame's own depth) and ``sevenscenes_fused`` (7-Scenes Kinect frames;
 truth = the TSDF fusion of the six views, scored in each frame's own holes). The network
 runs as ``model predict`` does (its training pixel scale, by the ratio of focal lengths;
-measured pixels kept), each frame's time is measured in the same run as the classical fills.
+measured pixels kept, its correction resized back onto the fill made at the frame's own
+resolution), and again as ``network_scaled_fill`` (``native_fill=False``: the whole output
+resized back, the fill made at the network's scale: faster, blurred); each frame's time is
+measured in the same run as the classical fills.
 
 Writes ``real.json`` (rows ``{"sensor", "frame", "region", "method", "mae_mm"}`` with the
 frame's ``seconds`` and scored ``pixels``), ``real_meta.json``, ``real.md`` (MAE per sensor,
@@ -42,6 +45,8 @@ from realdata.frames import Frame, iter_frames, report_broken_frame  # noqa: E40
 SETS = ("transfer", "sevenscenes_fused")
 CLASSICAL = tuple(m for m in BASELINES if m != "input")
 NETWORK = "network"
+NETWORK_SCALED = "network_scaled_fill"
+"""The network with its whole output resized back (``native_fill=False``): faster, blurred."""
 
 
 def scored(frame: Frame) -> np.ndarray:
@@ -58,6 +63,7 @@ def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[d
     torch.set_num_threads(threads)
     completers = {m: get_completer(m) for m in CLASSICAL}
     net = NetworkCompleter(checkpoint, device, keep_valid=True)
+    scaled = NetworkCompleter(checkpoint, device, keep_valid=True, native_fill=False)
     rows: list[dict] = []
     figure: dict = {}
     for set_name in SETS:
@@ -72,7 +78,7 @@ def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[d
                 continue
             sensor = sensor_of(f, set_name)
             preds = {}
-            for name, c in [*completers.items(), (NETWORK, net)]:
+            for name, c in [*completers.items(), (NETWORK, net), (NETWORK_SCALED, scaled)]:
                 t0 = time.perf_counter()
                 preds[name] = c.complete(f.rgb, f.depth_raw, f.camera)
                 dt = time.perf_counter() - t0
@@ -123,7 +129,7 @@ def pooled(rows: list[dict]) -> dict[tuple[str, str], float]:
 
 
 def markdown(rows: list[dict], meta: dict) -> str:
-    methods = [*CLASSICAL, NETWORK]
+    methods = [*CLASSICAL, NETWORK, NETWORK_SCALED]
     p = pooled(rows)
     lines = [
         "# Real sensors: completion of real holes",
@@ -133,7 +139,9 @@ def markdown(rows: list[dict], meta: dict) -> str:
         f"{meta['cpu']}, {meta['cores']} cores, torch {meta['torch']}, threads "
         f"{meta['threads']}; load average before {meta['loadavg_before']}, after "
         f"{meta['loadavg_after']}. Network: `{meta['checkpoint']}` (as `model predict` runs "
-        "it: at its training pixel scale, measured pixels kept). MAE in mm over the scored "
+        "it: at its training pixel scale, measured pixels kept, its correction added to the fill "
+        "made at the frame's resolution; `network_scaled_fill`: its whole output resized "
+        "back, the fill made at the network's scale). MAE in mm over the scored "
         "hole pixels, pooled over each sensor's frames; **bold** = best.",
         "",
     ]
@@ -155,7 +163,7 @@ def markdown(rows: list[dict], meta: dict) -> str:
         for s in sensors:
             vals = {m: q[(s, m)] for m in methods if (s, m) in q}
             best = min(vals.values())
-            best_classical = min(v for m, v in vals.items() if m != NETWORK)
+            best_classical = min(v for m, v in vals.items() if m in CLASSICAL)
             frames = len({r["frame"] for r in mine if r["sensor"] == s})
             cells = [f"**{vals[m]:.2f}**" if vals[m] == best else f"{vals[m]:.2f}" for m in methods]
             ratio = vals[NETWORK] / best_classical

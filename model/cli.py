@@ -58,6 +58,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
         working_width=args.working_width,
         keep_valid=not args.refine_valid,
         flip=not args.no_flip,
+        native_fill=not args.scaled_fill,
     )
     summary = predict_folder(
         completer,
@@ -155,6 +156,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="let the network change measured pixels too (default: they are kept exactly)",
     )
     pr.add_argument("--no-flip", action="store_true", help=NO_FLIP_HELP)
+    pr.add_argument(
+        "--scaled-fill",
+        action="store_true",
+        help="on a resized frame, resize back the network's whole output (faster: the fill "
+        "is made at the network's scale, blurred); default: its correction is added to the "
+        "fill made at the frame's own resolution",
+    )
     pr.set_defaults(func=cmd_predict)
     x = sub.add_parser("export", help="export to ONNX and check ONNX Runtime against PyTorch")
     x.add_argument("--checkpoint", type=Path, required=True)

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from model.checkpoint import build_from_checkpoint, load_checkpoint, resolve_device
-from model.completers import as_depth
+from model.completers import as_depth, fill_depth
 from model.data import arrays_to_sample
 from model.network import DepthCompletionNet
 from realdata.camera import CameraInfo
@@ -84,6 +84,11 @@ class NetworkCompleter:
             measured pixels, which is what ``model evaluate`` scores).
         flip: average the prediction with that of the mirrored frame (:func:`run_network`;
             twice the network's time).
+        native_fill: for a residual network on a resized frame, resize back only its
+            correction (output minus fill, at the network's scale) and add it to the fill
+            made at the frame's own resolution, so that a correction of zero returns that
+            fill exactly; costs the fill at native resolution. False: resize back the whole
+            output (the fill at the network's scale, blurred by the resizing).
     """
 
     name = "network"
@@ -96,9 +101,11 @@ class NetworkCompleter:
         working_width: int | None = None,
         keep_valid: bool = False,
         flip: bool = True,
+        native_fill: bool = True,
     ):
         self.device = resolve_device(device)
         self.flip = flip
+        self.native_fill = native_fill
         self.checkpoint = Path(checkpoint)
         if working_width is not None and working_width < 0:
             raise ValueError(f"working_width must be >= 0 pixels, got {working_width}")
@@ -145,13 +152,21 @@ class NetworkCompleter:
         s = self.scale(w, camera)
         size = (max(1, round(w * s)), max(1, round(h * s)))
         if size == (w, h):
-            out = self._run(rgb, depth_raw)
+            out = self._run(rgb, depth_raw)[0]
         else:
             small = cv2.resize(
                 rgb, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
             )
             raw = cv2.resize(depth_raw, size, interpolation=cv2.INTER_NEAREST_EXACT)
-            out = cv2.resize(self._run(small, raw), (w, h), interpolation=cv2.INTER_LINEAR)
+            small_out, small_fill = self._run(small, raw)
+            if self.native_fill and self.net.cfg.residual:
+                correction = cv2.resize(
+                    small_out - small_fill, (w, h), interpolation=cv2.INTER_LINEAR
+                )
+                fill = np.asarray(fill_depth(self.fill, rgb, depth_raw), np.float32)
+                out = np.maximum(fill + correction, 0.0)
+            else:
+                out = cv2.resize(small_out, (w, h), interpolation=cv2.INTER_LINEAR)
         if self.keep_valid:
             out = np.where(depth_raw > 0, depth_raw, out)
         return out
@@ -166,10 +181,11 @@ class NetworkCompleter:
             for k, v in s.items()
         }
 
-    def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
+    def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The network's depth and the fill it was given, (H, W) metres each."""
         b = self.batch(rgb, depth_raw)
         out = run_network(self.net, b["rgb"], b["fill"], b["mask"], self.flip)
-        return out[0, 0].float().cpu().numpy()
+        return out[0, 0].float().cpu().numpy(), b["fill"][0, 0].float().cpu().numpy()
 
 
 @lru_cache(maxsize=4)

@@ -202,3 +202,21 @@ def test_flip_averaging_makes_the_network_mirror_equivariant(checkpoint):
     assert (one - one_m).abs().max() > 1e-5  # one pass is not mirror-equivariant
     torch.testing.assert_close(avg, avg_m, atol=1e-6, rtol=0)  # the mean of both is
     torch.testing.assert_close(avg, 0.5 * (one + one_m), atol=1e-6, rtol=0)
+
+
+def test_a_zero_correction_returns_the_native_fill_at_any_scale(tmp_path):
+    """On a resized frame the residual network's correction, not its output, is resized back
+    onto the fill made at the frame's resolution: a network that corrects nothing returns that
+    fill exactly; resizing the whole output (``native_fill=False``) blurs it."""
+    from model.completers import fill_depth
+
+    cfg = ModelConfig(width=0.25, fill="nearest")
+    path = tmp_path / "zero.pt"
+    torch.save({"model": DepthCompletionNet(cfg).state_dict(), "model_config": to_dict(cfg)}, path)
+    path = _with_pixel_scale(path, tmp_path, 64)
+    rgb, _, raw = toy_view(np.random.default_rng(5), 128, 96)
+    want = fill_depth("nearest", rgb, raw)
+    out = NetworkCompleter(path, "cpu").complete(rgb, raw, None)
+    np.testing.assert_allclose(out, want, atol=1e-6, rtol=0)
+    blurred = NetworkCompleter(path, "cpu", native_fill=False).complete(rgb, raw, None)
+    assert np.abs(blurred - want)[raw == 0].max() > 1e-3
