@@ -60,12 +60,6 @@ class ModelConfig:
     scaling by ``depth_unit_m``, so the network sees shape, not distance; holes of an unfilled
     input (``fill: none``) stay 0. A direct (non-residual) prediction is then made relative to
     that mean too."""
-    depth_relative_m: float = 0.0
-    """With ``depth_centre``: > 0 makes the depth unit relative to each sample's distance, the
-    unit being ``depth_unit_m * centre / depth_relative_m`` (a sample whose mean depth is
-    ``depth_relative_m`` sees ``depth_unit_m``; one twice as far sees units twice as large, as
-    the same shape in pixels is twice as deep there). The predicted correction is in the same
-    unit. 0 (default): the fixed ``depth_unit_m`` whatever the distance."""
     width: float = 1.0
     """Channel multiplier of the encoder (ResNets: the stem and the four stages, each rounded to
     a multiple of 8) and of ``decoder_channels``; compute falls about as its square. Pretrained
@@ -93,10 +87,6 @@ class ModelConfig:
             )
         if self.depth_unit_m <= 0:
             raise ValueError(f"depth_unit_m must be > 0, got {self.depth_unit_m}")
-        if self.depth_relative_m < 0:
-            raise ValueError(f"depth_relative_m must be >= 0, got {self.depth_relative_m}")
-        if self.depth_relative_m > 0 and not self.depth_centre:
-            raise ValueError("depth_relative_m > 0 needs depth_centre: true (the unit follows it)")
         if not 0 < self.width <= 4:
             raise ValueError(f"width must be in (0, 4], got {self.width}")
         if self.width != 1 and self.encoder_weights:

@@ -77,21 +77,11 @@ class DepthCompletionNet(nn.Module):
         if cfg.norm == "group":
             batch_to_group_norm(self)
 
-    def _depth(
-        self, raw: torch.Tensor, base: torch.Tensor | None, unit: torch.Tensor | float
-    ) -> torch.Tensor:
-        out = raw * unit
+    def _depth(self, raw: torch.Tensor, base: torch.Tensor | None) -> torch.Tensor:
+        out = raw * self.cfg.depth_unit_m
         if base is not None:
             out = base + out
         return F.softplus(out, beta=SOFTPLUS_BETA, threshold=20.0)
-
-    def depth_unit(self, centre: torch.Tensor | None) -> torch.Tensor | float:
-        """The depth unit, metres: ``depth_unit_m``, or with ``depth_relative_m`` that unit
-        scaled by each sample's centre over ``depth_relative_m`` (B, 1, 1, 1)."""
-        cfg = self.cfg
-        if cfg.depth_relative_m > 0 and centre is not None:
-            return cfg.depth_unit_m * centre.clamp(min=1e-3) / cfg.depth_relative_m
-        return cfg.depth_unit_m
 
     def input_tensor(
         self, rgb: torch.Tensor, depth_fill: torch.Tensor, mask: torch.Tensor
@@ -106,7 +96,7 @@ class DepthCompletionNet(nn.Module):
             known = (depth_fill > 0).to(depth_fill.dtype)
             count = known.sum(dim=(2, 3), keepdim=True).clamp(min=1.0)
             centre = (depth_fill * known).sum(dim=(2, 3), keepdim=True) / count
-            depth_in = (depth_fill - centre) / self.depth_unit(centre) * known
+            depth_in = (depth_fill - centre) / cfg.depth_unit_m * known
         named = {"rgb": (rgb - self.rgb_mean) / self.rgb_std, "depth": depth_in, "mask": mask}
         return torch.cat([named[i] for i in cfg.inputs], dim=1), centre
 
@@ -127,7 +117,6 @@ class DepthCompletionNet(nn.Module):
         cfg = self.cfg
         h, w = rgb.shape[2:]
         x, centre = self.input_tensor(rgb, depth_fill, mask)
-        unit = self.depth_unit(centre)
         ph, pw = (-h) % self.stride, (-w) % self.stride
         fill = depth_fill
         if ph or pw:
@@ -142,10 +131,9 @@ class DepthCompletionNet(nn.Module):
             if cfg.early_feedback and k > 0 and all_outputs:
                 s = 2**k
                 base = F.avg_pool2d(fill, s) if cfg.residual else centre
-                d = self._depth(next(heads)(y), base, unit)
+                d = self._depth(next(heads)(y), base)
                 early.append(d[:, :, : math.ceil(h / s), : math.ceil(w / s)])
-        base = depth_fill if cfg.residual else centre
-        depth = self._depth(self.head(y)[:, :, :h, :w], base, unit)
+        depth = self._depth(self.head(y)[:, :, :h, :w], depth_fill if cfg.residual else centre)
         if not all_outputs:
             return depth
         rgb_out = None

@@ -228,35 +228,3 @@ def test_depth_input_is_centred_per_sample_and_in_centimetres():
     # the same shape seen from 1 m further gives the same input
     x2, _ = net.input_tensor(torch.zeros(2, 3, 4, 4), fill + mask, mask)
     torch.testing.assert_close(x2, x, atol=1e-3, rtol=0)
-
-
-def test_relative_depth_unit_makes_the_network_scale_equivariant():
-    """With ``depth_relative_m`` a scene twice as far (every depth x2, same image) gives the same
-    encoder input and twice the output; with the fixed unit it does not."""
-    torch.manual_seed(0)
-    rgb = torch.rand(2, 3, 32, 32)
-    fill = 0.4 + 0.1 * torch.rand(2, 1, 32, 32)
-    mask = (torch.rand(2, 1, 32, 32) > 0.2).float()
-    outs = {}
-    for rel in (0.5, 0.0):
-        cfg = ModelConfig(width=0.25, depth_relative_m=rel, fill="none")
-        net = DepthCompletionNet(cfg).eval()
-        with torch.no_grad():
-            torch.nn.init.normal_(net.head.weight, std=0.5)  # a non-zero correction
-            x1, c1 = net.input_tensor(rgb, fill, mask)
-            x2, c2 = net.input_tensor(rgb, 2 * fill, mask)
-            outs[rel] = (x1, x2, net(rgb, fill, mask), net(rgb, 2 * fill, mask))
-        torch.testing.assert_close(c2, 2 * c1)
-    x1, x2, y1, y2 = outs[0.5]
-    torch.testing.assert_close(x2, x1, atol=1e-4, rtol=0)
-    assert (y1 - fill).abs().mean() > 1e-3  # the correction is not nothing
-    torch.testing.assert_close(y2, 2 * y1, atol=1e-5, rtol=1e-4)
-    x1, x2, y1, y2 = outs[0.0]
-    assert (y2 - 2 * y1).abs().max() > 1e-3
-
-
-def test_relative_depth_unit_needs_centring():
-    with pytest.raises(ValueError, match="depth_centre"):
-        ModelConfig(depth_relative_m=0.5, depth_centre=False)
-    with pytest.raises(ValueError, match="depth_relative_m"):
-        ModelConfig(depth_relative_m=-1.0)
