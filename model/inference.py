@@ -67,7 +67,8 @@ class NetworkCompleter:
     A frame from another camera (e.g. a 1280x720 sensor for a network trained on 320x180
     renders) is resized by ``scale`` before the network: RGB by area (linear when enlarging),
     the measured depth by nearest neighbour (no hole is blended into a surface), as in
-    training; the network's output is resized back bilinearly. ``scale`` is the ratio of the
+    training; the network's correction of its fill is resized back bilinearly and added to
+    the fill made at the frame's own size (``native_fill``). ``scale`` is the ratio of the
     training frames' focal length to the frame's (``camera`` known), else of their widths;
     the training pixel scale comes from the checkpoint (``pixel_scale``, written by the
     trainer), or from ``working_width`` (pixels; 0 = run at native resolution).
