@@ -3,6 +3,7 @@ online and augmented by the sample's seed."""
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,6 +100,7 @@ class MixedDataset(torch.utils.data.Dataset):
         self._geometry: dict[int, object] = {}
         self._scales: list[tuple[int, float | None]] = []  # (width px, fx px) per loaded frame
         self._specs: dict[tuple[int, str], object] = {}
+        self._by_source: dict[int, list[int]] | None = None  # source -> its frame indices
         for si, src in enumerate(self.sources):
             if src.kind != "frames":
                 raise ValueError(
@@ -249,10 +251,15 @@ class MixedDataset(torch.utils.data.Dataset):
         :attr:`AugmentConfig.transfer_holes`), without ``fill``; ``sample`` itself if its
         source has one frame."""
         si = self._entries[i].source
-        others = [j for j, e in enumerate(self._entries) if e.source == si and j != i]
-        if not others:
+        if self._by_source is None:  # entries never change after construction
+            self._by_source = {}
+            for k, e in enumerate(self._entries):
+                self._by_source.setdefault(e.source, []).append(k)
+        same = self._by_source[si]
+        if len(same) < 2:
             return sample
-        j = others[int(rng.integers(len(others)))]
+        r = int(rng.integers(len(same) - 1))  # any frame of the source but i
+        j = same[r if r < bisect.bisect_left(same, i) else r + 1]
         holes = (self.base_sample(j)["depth_raw"][0] <= 0).numpy()
         h, w = sample["depth_raw"].shape[1:]
         if holes.shape != (h, w):
