@@ -8,10 +8,11 @@ Scores on the two sets of ``bench/real_set.py``, both made by real sensors only:
 frame; truth = that frame's own depth) and ``sevenscenes_fused`` (7-Scenes Kinect frames;
 truth = the TSDF fusion of the six views, scored in each frame's own holes). The network
 runs as ``model predict`` does (its training pixel scale, by the ratio of focal lengths;
-measured pixels kept, its correction resized back onto the fill made at the frame's own
-resolution), and again as ``network_scaled_fill`` (``native_fill=False``: the whole output
-resized back, the fill made at the network's scale: faster, blurred); each frame's time is
-measured in the same run as the classical fills.
+measured pixels kept, the measured depth resized by area, its whole output resized back),
+and in the other three ways :class:`model.inference.NetworkCompleter` offers (columns
+:data:`NETWORK_PATHS`: ``native_fill``, its correction added to the fill made at the
+frame's own resolution; ``nearest``, the depth resized by nearest neighbour); each frame's
+time is measured in the same run as the classical fills.
 
 Writes ``real.json`` (rows ``{"sensor", "frame", "region", "method", "mae_mm"}`` with the
 frame's ``seconds`` and scored ``pixels``), ``real_meta.json``, ``real.md`` (MAE per sensor,
@@ -27,6 +28,7 @@ import os
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -45,8 +47,13 @@ from realdata.frames import Frame, iter_frames, report_broken_frame  # noqa: E40
 SETS = ("transfer", "sevenscenes_fused")
 CLASSICAL = tuple(m for m in BASELINES if m != "input")
 NETWORK = "network"
-NETWORK_SCALED = "network_scaled_fill"
-"""The network with its whole output resized back (``native_fill=False``): faster, blurred."""
+NETWORK_PATHS = {
+    NETWORK: {},
+    "network_native_fill": {"native_fill": True},
+    "network_nearest": {"depth_resize": "nearest"},
+    "network_nearest_native_fill": {"depth_resize": "nearest", "native_fill": True},
+}
+"""The network as ``model predict`` runs it by default, and with its other options."""
 
 
 def scored(frame: Frame) -> np.ndarray:
@@ -59,13 +66,9 @@ def sensor_of(frame: Frame, set_name: str) -> str:
     return str(s.get("model") or s.get("sensor") or set_name)
 
 
-def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[dict], dict]:
-    torch.set_num_threads(threads)
-    completers = {m: get_completer(m) for m in CLASSICAL}
-    net = NetworkCompleter(checkpoint, device, keep_valid=True)
-    scaled = NetworkCompleter(checkpoint, device, keep_valid=True, native_fill=False)
-    rows: list[dict] = []
-    figure: dict = {}
+def scored_frames(sets: Path) -> Iterator[tuple[str, Frame, np.ndarray, str]]:
+    """(set name, frame, its scored-hole mask, sensor) for each frame of :data:`SETS` that has
+    scored pixels; a set not built, and a frame without scored pixels, are reported."""
     for set_name in SETS:
         root = sets / set_name
         if not (root / "frames.jsonl").is_file():
@@ -76,27 +79,40 @@ def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[d
             if not mask.any():
                 print(f"{set_name}/{f.record.id}: no scored hole pixels; left out", file=sys.stderr)
                 continue
-            sensor = sensor_of(f, set_name)
-            preds = {}
-            for name, c in [*completers.items(), (NETWORK, net), (NETWORK_SCALED, scaled)]:
-                t0 = time.perf_counter()
-                preds[name] = c.complete(f.rgb, f.depth_raw, f.camera)
-                dt = time.perf_counter() - t0
-                err = np.abs(preds[name][mask] - f.depth_gt[mask])
-                rows.append(
-                    {
-                        "set": set_name,
-                        "sensor": sensor,
-                        "frame": f.record.id,
-                        "region": "holes",
-                        "method": name,
-                        "mae_mm": float(err.mean() * 1000),
-                        "pixels": int(mask.sum()),
-                        "seconds": round(dt, 4),
-                        "size": [f.rgb.shape[1], f.rgb.shape[0]],
-                    }
-                )
-            print(f"{set_name}/{f.record.id} ({sensor}): done", file=sys.stderr, flush=True)
+            yield set_name, f, mask, sensor_of(f, set_name)
+
+
+def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[dict], dict]:
+    torch.set_num_threads(threads)
+    completers = {m: get_completer(m) for m in CLASSICAL}
+    nets = {
+        name: NetworkCompleter(checkpoint, device, keep_valid=True, **kw)
+        for name, kw in NETWORK_PATHS.items()
+    }
+    net = nets[NETWORK]
+    rows: list[dict] = []
+    figure: dict = {}
+    for set_name, f, mask, sensor in scored_frames(sets):
+        preds = {}
+        for name, c in [*completers.items(), *nets.items()]:
+            t0 = time.perf_counter()
+            preds[name] = c.complete(f.rgb, f.depth_raw, f.camera)
+            dt = time.perf_counter() - t0
+            err = np.abs(preds[name][mask] - f.depth_gt[mask])
+            rows.append(
+                {
+                    "set": set_name,
+                    "sensor": sensor,
+                    "frame": f.record.id,
+                    "region": "holes",
+                    "method": name,
+                    "mae_mm": float(err.mean() * 1000),
+                    "pixels": int(mask.sum()),
+                    "seconds": round(dt, 4),
+                    "size": [f.rgb.shape[1], f.rgb.shape[0]],
+                }
+            )
+        print(f"{set_name}/{f.record.id} ({sensor}): done", file=sys.stderr, flush=True)
     d415 = sets / "imported" / "d415"
     if (d415 / "frames.jsonl").is_file():
         f = next(iter_frames(d415))
@@ -129,7 +145,7 @@ def pooled(rows: list[dict]) -> dict[tuple[str, str], float]:
 
 
 def markdown(rows: list[dict], meta: dict) -> str:
-    methods = [*CLASSICAL, NETWORK, NETWORK_SCALED]
+    methods = [*CLASSICAL, *NETWORK_PATHS]
     p = pooled(rows)
     lines = [
         "# Real sensors: completion of real holes",
@@ -139,9 +155,10 @@ def markdown(rows: list[dict], meta: dict) -> str:
         f"{meta['cpu']}, {meta['cores']} cores, torch {meta['torch']}, threads "
         f"{meta['threads']}; load average before {meta['loadavg_before']}, after "
         f"{meta['loadavg_after']}. Network: `{meta['checkpoint']}` (as `model predict` runs "
-        "it: at its training pixel scale, measured pixels kept, its correction added to the fill "
-        "made at the frame's resolution; `network_scaled_fill`: its whole output resized "
-        "back, the fill made at the network's scale). MAE in mm over the scored "
+        "it: at its training pixel scale, measured pixels kept, the measured depth resized by "
+        "area, its whole output resized back; `_native_fill`: its correction added to the "
+        "fill made at the frame's resolution instead; `_nearest`: the depth resized by "
+        "nearest neighbour). MAE in mm over the scored "
         "hole pixels, pooled over each sensor's frames; **bold** = best.",
         "",
     ]

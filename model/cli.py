@@ -58,7 +58,8 @@ def cmd_predict(args: argparse.Namespace) -> int:
         working_width=args.working_width,
         keep_valid=not args.refine_valid,
         flip=not args.no_flip,
-        native_fill=not args.scaled_fill,
+        native_fill=args.native_fill,
+        depth_resize=args.depth_resize,
     )
     summary = predict_folder(
         completer,
@@ -157,11 +158,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pr.add_argument("--no-flip", action="store_true", help=NO_FLIP_HELP)
     pr.add_argument(
-        "--scaled-fill",
+        "--native-fill",
         action="store_true",
-        help="on a resized frame, resize back the network's whole output (faster: the fill "
-        "is made at the network's scale, blurred); default: its correction is added to the "
-        "fill made at the frame's own resolution",
+        help="on a resized frame, add the network's correction to the fill made at the "
+        "frame's own resolution (slower: a full-size joint bilateral); default: its whole "
+        "output is resized back",
+    )
+    pr.add_argument(
+        "--depth-resize",
+        default="area",
+        choices=["area", "nearest"],
+        help="how measured depth is resized to the network's scale: area = mean of the "
+        "measured pixels each network pixel overlaps (default); nearest = one pixel each",
     )
     pr.set_defaults(func=cmd_predict)
     x = sub.add_parser("export", help="export to ONNX and check ONNX Runtime against PyTorch")

@@ -60,18 +60,42 @@ def run_network(
     return out
 
 
+DEPTH_RESIZE = ("area", "nearest")
+"""How :class:`NetworkCompleter` resizes measured depth to the network's scale."""
+
+
+def resize_depth_area(depth: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(H, W) float32 metres (0 = invalid) resized to ``size`` = (width, height) pixels: each
+    output pixel is the mean of the valid input pixels it overlaps, weighted by the overlap
+    (OpenCV's ``INTER_AREA``), 0 where it overlaps none. Shrinking, holes narrower than an
+    output pixel close and wider ones stay; enlarging, a pixel overlaps one or two input
+    pixels per axis (an integer factor replicates them)."""
+    valid = (depth > 0).astype(np.float32)
+    measured = np.where(depth > 0, depth, 0).astype(np.float32)
+    total = cv2.resize(measured, size, interpolation=cv2.INTER_AREA)
+    count = cv2.resize(valid, size, interpolation=cv2.INTER_AREA)
+    ok = count > 0
+    return np.where(ok, total / np.where(ok, count, 1.0), 0.0).astype(np.float32)
+
+
 class NetworkCompleter:
     """A trained :class:`DepthCompletionNet` behind the completer interface, at the pixel
     scale it was trained at.
 
     A frame from another camera (e.g. a 1280x720 sensor for a network trained on 320x180
     renders) is resized by ``scale`` before the network: RGB by area (linear when enlarging),
-    the measured depth by nearest neighbour (no hole is blended into a surface), as in
-    training; the network's correction of its fill is resized back bilinearly and added to
-    the fill made at the frame's own size (``native_fill``). ``scale`` is the ratio of the
+    the measured depth as ``depth_resize`` says, and the network's output is resized back
+    bilinearly (``native_fill`` = False) or only its correction of its fill, added to the
+    fill made at the frame's own size (``native_fill``). ``scale`` is the ratio of the
     training frames' focal length to the frame's (``camera`` known), else of their widths;
     the training pixel scale comes from the checkpoint (``pixel_scale``, written by the
     trainer), or from ``working_width`` (pixels; 0 = run at native resolution).
+
+    The defaults (area, no native fill) were chosen on the real-sensor benchmark
+    (``bench/real.py``, docs/experiments.md "Resizing the measured depth"): lower hole MAE
+    than nearest-neighbour depth with the native fill on 8 of its 10 rows, at the time of
+    the network alone (the native fill is a joint bilateral at full size, more than the
+    rest together on a 1280x720 frame).
 
     Args:
         checkpoint: the trained network.
@@ -88,8 +112,13 @@ class NetworkCompleter:
         native_fill: for a residual network on a resized frame, resize back only its
             correction (output minus fill, at the network's scale) and add it to the fill
             made at the frame's own resolution, so that a correction of zero returns that
-            fill exactly; costs the fill at native resolution. False: resize back the whole
-            output (the fill at the network's scale, blurred by the resizing).
+            fill exactly; costs the fill at native resolution (a full-size joint bilateral:
+            slower than the rest together). False (default): resize back the whole output.
+        depth_resize: how measured depth is resized to the network's scale. ``area``
+            (default, :func:`resize_depth_area`): a network pixel takes the mean of the
+            measured pixels it overlaps, weighted by overlap, and is a hole only where it
+            overlaps none; ``nearest``: the depth of the pixel nearest its centre (holes
+            kept as sampled, as the trainer's scale augmentation does).
     """
 
     name = "network"
@@ -102,11 +131,15 @@ class NetworkCompleter:
         working_width: int | None = None,
         keep_valid: bool = False,
         flip: bool = True,
-        native_fill: bool = True,
+        native_fill: bool = False,
+        depth_resize: str = "area",
     ):
+        if depth_resize not in DEPTH_RESIZE:
+            raise ValueError(f"depth_resize must be one of {DEPTH_RESIZE}, got {depth_resize!r}")
         self.device = resolve_device(device)
         self.flip = flip
         self.native_fill = native_fill
+        self.depth_resize = depth_resize
         self.checkpoint = Path(checkpoint)
         if working_width is not None and working_width < 0:
             raise ValueError(f"working_width must be >= 0 pixels, got {working_width}")
@@ -158,7 +191,10 @@ class NetworkCompleter:
             small = cv2.resize(
                 rgb, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
             )
-            raw = cv2.resize(depth_raw, size, interpolation=cv2.INTER_NEAREST_EXACT)
+            if self.depth_resize == "area":
+                raw = resize_depth_area(depth_raw, size)
+            else:
+                raw = cv2.resize(depth_raw, size, interpolation=cv2.INTER_NEAREST_EXACT)
             small_out, small_fill = self._run(small, raw)
             if self.native_fill and self.net.cfg.residual:
                 correction = cv2.resize(

@@ -216,7 +216,64 @@ def test_a_zero_correction_returns_the_native_fill_at_any_scale(tmp_path):
     path = _with_pixel_scale(path, tmp_path, 64)
     rgb, _, raw = toy_view(np.random.default_rng(5), 128, 96)
     want = fill_depth("nearest", rgb, raw)
-    out = NetworkCompleter(path, "cpu").complete(rgb, raw, None)
+    out = NetworkCompleter(path, "cpu", native_fill=True).complete(rgb, raw, None)
     np.testing.assert_allclose(out, want, atol=1e-6, rtol=0)
-    blurred = NetworkCompleter(path, "cpu", native_fill=False).complete(rgb, raw, None)
+    blurred = NetworkCompleter(path, "cpu").complete(rgb, raw, None)  # the default
     assert np.abs(blurred - want)[raw == 0].max() > 1e-3
+
+
+def test_area_resizing_averages_measured_pixels_and_keeps_only_wide_holes():
+    """Each output pixel is the mean of the measured pixels it covers; a hole narrower than an
+    output pixel closes, a wider one stays, and no hole depth (0) is averaged in."""
+    from model.inference import resize_depth_area
+
+    depth = np.zeros((8, 8), np.float32)
+    depth[:, :4] = 1.0
+    depth[:, 4:] = 2.0
+    depth[0, 0] = 0.0  # a 1-pixel hole inside a 2x2 block: closes, the block's mean is 1.0
+    depth[4:, 4:] = 0.0  # a 4x4 hole: two 2x2 output pixels wide, stays
+    depth[2, 2] = 3.0  # averaged with three 1.0s
+    small = resize_depth_area(depth, (4, 4))
+    assert small[0, 0] == 1.0
+    assert np.isclose(small[1, 1], 1.5)
+    assert (small[2:, 2:] == 0).all()
+    assert (small[:2, 2:] == 2.0).all()
+    big = resize_depth_area(small, (12, 12))  # enlarging by 3: each pixel replicated
+    np.testing.assert_array_equal(big[::3, ::3], small)
+    np.testing.assert_array_equal(big[1::3, 2::3], small)
+    with pytest.raises(ValueError, match="depth_resize"):
+        NetworkCompleter("unused.pt", "cpu", depth_resize="bicubic")
+
+
+def test_depth_resize_decides_what_the_network_sees_on_a_resized_frame(tmp_path, checkpoint):
+    """``area`` and ``nearest`` give the network different measured depth on a shrunk frame
+    (so different outputs); on a frame at the network's own scale they are the same."""
+    rgb, _, raw = toy_view(np.random.default_rng(6), 128, 96)
+    raw[np.random.default_rng(7).random(raw.shape) < 0.3] = 0.0  # scattered holes
+    scaled = _with_pixel_scale(checkpoint, tmp_path, 64)
+    area = NetworkCompleter(scaled, "cpu").complete(rgb, raw, None)
+    near = NetworkCompleter(scaled, "cpu", depth_resize="nearest").complete(rgb, raw, None)
+    assert np.abs(area - near)[raw == 0].max() > 1e-4
+    native = [
+        NetworkCompleter(checkpoint, "cpu", working_width=0, depth_resize=m).complete(rgb, raw)
+        for m in ("area", "nearest")
+    ]
+    np.testing.assert_allclose(native[0], native[1], atol=1e-6, rtol=0)  # float noise only
+    # model predict's flags reach the completer
+    src = tmp_path / "pairs"
+    (src / "rgb").mkdir(parents=True)
+    (src / "depth").mkdir()
+    write_png(src / "rgb" / "a.png", rgb)
+    units = np.round(raw * 1000).astype(np.uint16)
+    write_png(src / "depth" / "a.png", units)
+    flags = ["--working-width", "64", "--depth-resize", "nearest", "--native-fill"]
+    assert _predict(checkpoint, src, tmp_path / "out", *flags, "--format", "npy") == 0
+    want = NetworkCompleter(
+        checkpoint,
+        "cpu",
+        working_width=64,
+        keep_valid=True,
+        native_fill=True,
+        depth_resize="nearest",
+    ).complete(rgb, decode_depth(units, 0.001))
+    np.testing.assert_allclose(np.load(tmp_path / "out" / "a.npy"), want, atol=1e-5, rtol=0)

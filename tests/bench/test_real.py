@@ -1,0 +1,54 @@
+"""bench/real.py and bench/real_paths.py end to end on a toy set and a tiny network."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from bench import real, real_paths
+from model.network import DepthCompletionNet, ModelConfig
+from realdata.config import to_dict
+from realdata.toy import make_toy_dataset
+
+
+def _tiny_checkpoint(path, train_width):
+    torch.manual_seed(0)
+    cfg = ModelConfig(width=0.25)
+    net = DepthCompletionNet(cfg)
+    torch.nn.init.normal_(net.head.weight, std=1e-3)  # a correction that is not zero
+    ckpt = {
+        "model": net.state_dict(),
+        "model_config": to_dict(cfg),
+        "pixel_scale": {"width": train_width, "fx": None},
+    }
+    torch.save(ckpt, path)
+    return path
+
+
+def test_real_bench_scores_every_method_and_network_path(tmp_path):
+    sets = tmp_path / "sets"
+    make_toy_dataset(sets / "transfer", scenes=2, views=1, w=64, h=48)
+    ckpt = _tiny_checkpoint(tmp_path / "net.pt", train_width=32)  # runs at half the size
+    out = tmp_path / "out"
+    assert real.main(["--sets", str(sets), "--checkpoint", str(ckpt), "--out", str(out)]) == 0
+    rows = json.loads((out / "real.json").read_text())
+    methods = {r["method"] for r in rows}
+    assert methods == {*real.CLASSICAL, *real.NETWORK_PATHS}
+    assert {"sensor", "frame", "region", "method", "mae_mm"} <= set(rows[0])
+    assert all(np.isfinite(r["mae_mm"]) and r["pixels"] > 0 for r in rows)
+    by = {(r["frame"], r["method"]): r["mae_mm"] for r in rows}
+    frame = rows[0]["frame"]
+    # the four paths are four different answers (area vs nearest, native fill or not)
+    assert len({round(by[(frame, m)], 6) for m in real.NETWORK_PATHS}) == 4
+    assert "network / best classical" in (out / "real.md").read_text()
+
+    paths_out = tmp_path / "paths"
+    argv = ["--sets", str(sets), "--checkpoints", str(ckpt), str(ckpt), "--out", str(paths_out)]
+    assert real_paths.main(argv) == 0
+    got = json.loads((paths_out / "real_paths.json").read_text())["rows"]
+    pooled = real.pooled([r for r in rows if r["method"] == real.NETWORK])
+    mine = [r for r in got if r["method"] == real.NETWORK]
+    assert len(mine) == 1  # the same checkpoint twice: one key
+    np.testing.assert_allclose(mine[0]["mae_mm"], next(iter(pooled.values())), rtol=1e-4)
