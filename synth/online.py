@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from realdata.config import ConfigError, from_dict, load_config
 from realdata.frames import Frame, FrameError, FrameRecord, read_dataset_meta
@@ -78,10 +79,12 @@ def read_scene_spec(root: str | Path, scene: str) -> SceneSpec | None:
 
 def parametric_config(root: str | Path, path: str = "") -> ParametricConfig:
     """The parametric parameters for re-degrading dataset ``root``: the YAML file ``path``
-    when given, else those the dataset was made with (``dataset.json``: the render config's
-    ``artifacts.parametric``, or ``synth degrade``'s ``parametric``), else the defaults."""
+    when given (a :class:`ParametricConfig` of its own keys, or a render config with an
+    ``artifacts`` section, as ``synth tune`` writes: its ``artifacts.parametric``), else those
+    the dataset was made with (``dataset.json``: the render config's ``artifacts.parametric``,
+    or ``synth degrade``'s ``parametric``), else the defaults."""
     if path:
-        return load_config(ParametricConfig, path)
+        return _parametric_yaml(Path(path))
     gen = read_dataset_meta(root).get("generator", {})
     params = gen.get("parametric")
     if params is None:
@@ -94,6 +97,20 @@ def parametric_config(root: str | Path, path: str = "") -> ParametricConfig:
         raise FrameError(
             Path(root) / "dataset.json", f"its parametric artifact config does not load: {err}"
         ) from err
+
+
+def _parametric_yaml(path: Path) -> ParametricConfig:
+    try:
+        data = yaml.safe_load(path.read_text()) if path.is_file() else None
+    except yaml.YAMLError:
+        data = None  # load_config names the file and the YAML error
+    if isinstance(data, dict) and "artifacts" in data:
+        arts = data["artifacts"] if data["artifacts"] is not None else {}
+        if not isinstance(arts, dict):
+            raise ConfigError(f"{path}: 'artifacts' must be a mapping, got {type(arts).__name__}")
+        params = arts.get("parametric") or {}
+        return from_dict(ParametricConfig, params, source=f"{path} (artifacts.parametric)")
+    return load_config(ParametricConfig, path)
 
 
 def redegrade(geometry: FrameGeometry, cfg: ParametricConfig, rng: np.random.Generator):

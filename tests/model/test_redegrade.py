@@ -87,3 +87,30 @@ def test_redegrade_needs_frames_and_its_flag():
         SourceConfig(path="x", kind="nyuv2", redegrade=True)
     with pytest.raises(ValueError, match="redegrade is false"):
         SourceConfig(path="x", redegrade_config="tuned.yaml")
+
+
+def test_redegrade_config_takes_synth_tunes_output_or_bare_parameters(tmp_path):
+    """``redegrade_config`` reads what ``synth tune`` writes (a render config whose
+    ``artifacts.parametric`` holds the fit) as well as a file of the parameters alone."""
+    import yaml
+
+    from synth.online import parametric_config
+
+    tuned = tmp_path / "tuned.yaml"
+    tuned.write_text(
+        yaml.safe_dump(
+            {
+                "name": "pile",
+                "scene": {"rig": {"views": 4}},
+                "artifacts": {"model": "parametric", "parametric": {"edge_band_px": 0.25}},
+            }
+        )
+    )
+    assert parametric_config(tmp_path, str(tuned)).edge_band_px == 0.25
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("dropout_blob_px: 3.5\n")
+    assert parametric_config(tmp_path, str(bare)).dropout_blob_px == 3.5
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("artifacts: {parametric: {no_such_key: 1}}\n")
+    with pytest.raises(ValueError, match=r"bad.yaml \(artifacts.parametric\).*no_such_key"):
+        parametric_config(tmp_path, str(bad))
