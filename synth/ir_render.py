@@ -148,11 +148,13 @@ def perspective_params(fx: float, width: int, height: int, cx: float, cy: float)
 
 
 def scene_meshes(spec: SceneSpec) -> list[tuple[str, trimesh.Trimesh, MaterialSpec]]:
-    """(name, mesh in world coordinates, material) of the table and every part, as Blender
-    builds them."""
-    table = trimesh.creation.box((spec.table.size[0], spec.table.size[1], spec.table.thickness))
-    table.apply_translation((0.0, 0.0, -spec.table.thickness / 2))
-    meshes = [("table", table, spec.table.material)]
+    """(name, mesh in world coordinates, material) of the table, its backdrop boxes and every
+    part, as Blender builds them."""
+    meshes = []
+    for name, size, centre in spec.static_boxes():
+        box = trimesh.creation.box(size)
+        box.apply_translation(centre)
+        meshes.append((name, box, spec.table.material))
     for obj in spec.objects:
         mesh = build_mesh(obj.mesh).copy()
         mesh.apply_transform(np.asarray(obj.T_world_obj, np.float64))
@@ -174,12 +176,11 @@ def raycast_passes(
     """
     meshes = scene_meshes(spec)
     mesh = trimesh.util.concatenate([m for _, m, _ in meshes])
-    ids = np.concatenate(
-        [
-            np.full(len(m.faces), 0 if name == "table" else int(name.split("_")[1]), np.uint16)
-            for name, m, _ in meshes
-        ]
-    )
+
+    def instance_id(name: str) -> int:  # parts are object_<id>; table and backdrop are 0
+        return int(name.split("_")[1]) if name.startswith("object_") else 0
+
+    ids = np.concatenate([np.full(len(m.faces), instance_id(n), np.uint16) for n, m, _ in meshes])
     T = np.asarray(T_world_cam, np.float64)
     rays = pixel_rays(intr).reshape(-1, 3)
     dirs = rays @ T[:3, :3].T

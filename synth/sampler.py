@@ -10,7 +10,8 @@ centre, or with ``rig.target: parts`` at :func:`parts_centre` of the parts place
 
 Quantities added later are drawn after the views, and only when the config asks for them:
 the table's texture (``textured`` tables, or ``textures.probability > 0``), the lighting level
-(two or more levels possible), the HDRI (``lighting.hdri_probability > 0``). A config that
+(two or more levels possible), the HDRI (``lighting.hdri_probability > 0``), the room
+(``room.probability > 0``: floor and walls around the table, :func:`sample_room`). A config that
 asks for none of them gives the scenes it always gave, and turning them on keeps the table
 preset, parts, materials, poses, views and lights of each (seed, index) (at the dark level the
 same lights, dimmer).
@@ -51,7 +52,7 @@ from synth.materials import (
 from synth.parts import PART_FAMILIES, build_mesh
 from synth.placement import PartsConfig, draw_parts, place_parts, pose_parts
 from synth.rigs import RigConfig, sample_views
-from synth.scenes import MaterialSpec, MeshSpec, ObjectSpec, SceneSpec, TableSpec
+from synth.scenes import BoxSpec, MaterialSpec, MeshSpec, ObjectSpec, SceneSpec, TableSpec
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,77 @@ class TextureConfig:
             raise ValueError(f"textures.scale_per_m must be 0 < min <= max, got {lo, hi}")
         if not 0.0 <= self.probability <= 1.0:
             raise ValueError(f"textures.probability must be in [0, 1], got {self.probability}")
+
+
+@dataclass(frozen=True)
+class RoomConfig:
+    """A floor and four walls around the table, as in a robot cell (``SceneSpec.backdrop``):
+    depth edges from the table to what lies behind it, and surfaces metres away.
+
+    The floor and walls take the table's surface. Each wall stands a drawn gap beyond its
+    table edge, and further if needed: every camera and light stays inside, 0.3 m from it."""
+
+    probability: float = 0.0
+    """Probability that a scene has the room (0: none, and nothing is drawn for it)."""
+    floor_drop_m: tuple[float, float] = (0.7, 0.9)
+    """Range of the table top's height above the floor, metres."""
+    wall_gap_m: tuple[float, float] = (0.2, 1.5)
+    """Range of each wall's distance from its table edge, metres, drawn per wall."""
+    height_m: float = 2.0
+    """Wall height above the table top, metres."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.probability <= 1.0:
+            raise ValueError(f"room.probability must be in [0, 1], got {self.probability}")
+        for name in ("floor_drop_m", "wall_gap_m"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo <= hi:
+                raise ValueError(f"room.{name} must be 0 <= min <= max, got {lo, hi}")
+        if self.height_m <= 0:
+            raise ValueError(f"room.height_m must be > 0, got {self.height_m}")
+
+
+_WALL_M = 0.02  # wall and floor thickness
+_INSIDE_M = 0.3  # least distance from a camera or light to a wall
+
+
+def sample_room(
+    cfg: RoomConfig,
+    table_size: tuple[float, float],
+    inside: np.ndarray,
+    rng: np.random.Generator,
+) -> tuple[BoxSpec, ...]:
+    """The floor and four walls (:class:`RoomConfig`), or () by its probability; draws
+    nothing when the probability is 0. ``inside``: (N, 3) points (cameras, lights), metres,
+    that the walls must enclose with 0.3 m to spare."""
+    if cfg.probability <= 0 or rng.uniform() >= cfg.probability:
+        return ()
+    drop = float(rng.uniform(*cfg.floor_drop_m))
+    gaps = rng.uniform(*cfg.wall_gap_m, size=4)
+    half = np.array(table_size, np.float64) / 2
+    pts = np.asarray(inside, np.float64).reshape(-1, 3)
+    lo = -half - gaps[:2]
+    hi = half + gaps[2:]
+    if len(pts):
+        lo = np.minimum(lo, pts[:, :2].min(axis=0) - _INSIDE_M)
+        hi = np.maximum(hi, pts[:, :2].max(axis=0) + _INSIDE_M)
+    top = max(cfg.height_m, float(pts[:, 2].max()) + _INSIDE_M) if len(pts) else cfg.height_m
+    (x0, y0), (x1, y1) = lo, hi
+    zc, zh = (top - drop) / 2, top + drop
+    t = _WALL_M
+    w, d = x1 - x0 + 2 * t, y1 - y0 + 2 * t
+    xc, yc = (x0 + x1) / 2, (y0 + y1) / 2
+    boxes = [
+        ((w, d, t), (xc, yc, -drop - t / 2)),  # floor
+        ((t, d, zh), (x0 - t / 2, yc, zc)),
+        ((t, d, zh), (x1 + t / 2, yc, zc)),
+        ((w, t, zh), (xc, y0 - t / 2, zc)),
+        ((w, t, zh), (xc, y1 + t / 2, zc)),
+    ]
+    return tuple(
+        BoxSpec(tuple(float(v) for v in size), tuple(float(v) for v in centre))
+        for size, centre in boxes
+    )
 
 
 @dataclass(frozen=True)
@@ -102,6 +174,7 @@ class SceneConfig:
     table_size_m: tuple[float, float] = (1.2, 0.8)
     """Table top extent (x, y), metres."""
     textures: TextureConfig = field(default_factory=TextureConfig)
+    room: RoomConfig = field(default_factory=RoomConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
     sensor: str = "d415"
     """Depth camera: a preset of ``synth.camera_models`` (``d415``, ``d435``) or a camera model
@@ -182,7 +255,14 @@ def _world(cfg: SceneConfig, ambient: float, rng: np.random.Generator):
     return environment, (0.0 if environment.hdri else ambient)
 
 
-def _assemble(cfg, seed, index, objects, table, lights, ambient, views, environment, level):
+def _room(cfg: SceneConfig, views, lights, rng: np.random.Generator) -> tuple[BoxSpec, ...]:
+    inside = [np.asarray(v.T_world_cam)[:3, 3] for v in views] + [li.position for li in lights]
+    return sample_room(cfg.room, cfg.table_size_m, np.array(inside, np.float64), rng)
+
+
+def _assemble(
+    cfg, seed, index, objects, table, lights, ambient, views, environment, level, backdrop=()
+):
     """The SceneSpec of drawn parts, with the lighting level applied; draws nothing."""
     lights, ambient, environment = apply_level(cfg.lighting, level, lights, ambient, environment)
     return SceneSpec(
@@ -197,6 +277,7 @@ def _assemble(cfg, seed, index, objects, table, lights, ambient, views, environm
         sensor=load_camera_model(cfg.sensor).sensor_spec(),
         environment=environment,
         lighting_level=level,
+        backdrop=backdrop,
     )
 
 
@@ -229,7 +310,10 @@ def sample_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     table = _maybe_textured(cfg, table_name, table, rng)
     level = sample_level(cfg.lighting, rng)
     environment, ambient = _world(cfg, ambient, rng)
-    return _assemble(cfg, seed, index, objects, table, lights, ambient, views, environment, level)
+    backdrop = _room(cfg, views, lights, rng)
+    return _assemble(
+        cfg, seed, index, objects, table, lights, ambient, views, environment, level, backdrop
+    )
 
 
 def sample_protocol_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
@@ -249,10 +333,13 @@ def sample_protocol_scene(cfg: SceneConfig, seed: int, index: int) -> SceneSpec:
     views = sample_views(cfg.rig, grng)
     table = _maybe_textured(cfg, table_name, table, grng)
     environment, ambient = _world(cfg, ambient, grng)
+    backdrop = _room(cfg, views, lights, grng)
     placed = pose_parts(cfg.parts, meshes, rng)
     level = sample_level(cfg.lighting, rng)
     objects = tuple(
         ObjectSpec(i + 1, mesh, T, mat)
         for i, ((mesh, T), mat) in enumerate(zip(placed, materials, strict=True))
     )
-    return _assemble(cfg, seed, index, objects, table, lights, ambient, views, environment, level)
+    return _assemble(
+        cfg, seed, index, objects, table, lights, ambient, views, environment, level, backdrop
+    )

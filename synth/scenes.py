@@ -237,6 +237,19 @@ class SensorSpec:
 
 
 @dataclass(frozen=True)
+class BoxSpec:
+    """An axis-aligned box of the scene's backdrop (a floor or a wall), world frame.
+
+    Attributes:
+        size: (x, y, z) extent, metres.
+        centre: (x, y, z) of its centre, metres.
+    """
+
+    size: tuple[float, float, float]
+    centre: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """Everything to render and degrade one scene.
 
@@ -255,6 +268,9 @@ class SceneSpec:
         lighting_level: the lighting level the scene was drawn at (``bright`` or ``dark``, see
             :mod:`synth.lighting`); a label: ``lights``, ``ambient`` and ``environment``
             already hold the level's powers.
+        backdrop: a floor and walls around the table (a robot cell), surfaced like the table
+            (its material and texture) and labelled as it is (instance 0, not a part); empty:
+            the table alone, nothing behind it.
     """
 
     scene_id: str
@@ -268,12 +284,15 @@ class SceneSpec:
     sensor: SensorSpec = field(default_factory=SensorSpec)
     environment: EnvironmentSpec = field(default_factory=EnvironmentSpec)
     lighting_level: str = "bright"
+    backdrop: tuple[BoxSpec, ...] = ()
 
     def to_dict(self) -> dict:
         d = json.loads(json.dumps(dataclasses.asdict(self)))
         for obj in d["objects"]:  # a family's mesh has no file: its JSON is as it always was
             if not obj["mesh"]["sha256"]:
                 del obj["mesh"]["sha256"]
+        if not d["backdrop"]:  # nor has a scene without a backdrop
+            del d["backdrop"]
         return d
 
     def to_json(self) -> str:
@@ -286,6 +305,14 @@ class SceneSpec:
     @classmethod
     def from_json(cls, text: str, source: str = "<scene>") -> SceneSpec:
         return cls.from_dict(json.loads(text), source)
+
+    def static_boxes(self) -> list[tuple[str, tuple[float, float, float], tuple[float, ...]]]:
+        """(name, size, centre) in metres of the table and each backdrop box, world frame:
+        what the renderers build with the table's surface and instance 0."""
+        t = self.table
+        boxes = [("table", (t.size[0], t.size[1], t.thickness), (0.0, 0.0, -t.thickness / 2))]
+        boxes += [(f"backdrop_{k:02d}", b.size, b.centre) for k, b in enumerate(self.backdrop)]
+        return boxes
 
     def view(self, name: str) -> ViewSpec:
         for v in self.views:

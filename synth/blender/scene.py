@@ -45,10 +45,11 @@ def build_scene(spec: SceneSpec, cfg: BlenderConfig):
             materials[m, texture] = make_material(bpy, m, texture)
         return materials[m, texture]
 
-    table = trimesh.creation.box((spec.table.size[0], spec.table.size[1], spec.table.thickness))
-    table.apply_translation((0.0, 0.0, -spec.table.thickness / 2))
     table_material = material(spec.table.material, spec.table.texture)
-    add_mesh(bpy, scene, "table", table, np.eye(4), table_material, 0)
+    for name, size, centre in spec.static_boxes():  # the table, and floor and walls if any
+        box = trimesh.creation.box(size)
+        box.apply_translation(centre)
+        add_mesh(bpy, scene, name, box, np.eye(4), table_material, 0)
     for obj in spec.objects:
         mesh = build_mesh(obj.mesh)
         add_mesh(

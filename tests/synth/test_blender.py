@@ -301,3 +301,28 @@ def test_anisotropic_and_coated_materials_render(tmp_path):
         assert 5 < b.rgb[part].mean() < 250, name
         diff = np.abs(b.rgb[part].astype(int) - a.rgb[part])
         assert diff.mean() > 3, name
+
+
+def test_backdrop_floor_and_wall_render_as_the_ray_caster_sees_them(tmp_path):
+    """The room's boxes (``SceneSpec.backdrop``) are built by Blender as by the Mitsuba/ray-cast
+    path: the same depth behind a small table, all labelled 0 (not a part)."""
+    from synth.ir_render import raycast_passes
+    from synth.scenes import BoxSpec
+
+    T = look_at((-0.6, -0.5, 0.6), (0.4, 0.3, -0.3))
+    spec = dataclasses.replace(
+        _scene(views=[ViewSpec("v", CENTRED, matrix4(T))], table_size=(0.4, 0.4)),
+        backdrop=(
+            BoxSpec((4.0, 4.0, 0.02), (0.0, 0.0, -0.61)),  # floor top at z = -0.6
+            BoxSpec((0.02, 4.0, 3.0), (1.01, 0.0, 0.5)),  # wall face at x = 1.0
+        ),
+    )
+    p = render_scene(spec, CFG, tmp_path)["v"]
+    depth, _, instance = raycast_passes(spec, T, CENTRED)
+    assert (p.depth > 0).mean() > 0.9 and p.depth.max() > 1.2  # mostly floor and wall
+    close = np.abs(p.depth - depth) < 2e-3  # holes (0) agree too
+    assert close.mean() > 0.97  # all but the edge pixels
+    assert not p.instance.any() and not instance.any()
+    # without the backdrop the same view sees mostly nothing
+    bare = render_scene(dataclasses.replace(spec, backdrop=()), CFG, tmp_path / "bare")["v"]
+    assert (bare.depth > 0).mean() < 0.6

@@ -69,3 +69,42 @@ def test_cad_folder_parts_join_the_scenes_and_bad_files_are_reported(tmp_path, c
     cad = next(o for k in range(3) for o in sample_scene(cfg, 0, k).objects if o.mesh.kind == "cad")
     assert cad.mesh.path.endswith("block.stl") and cad.mesh.params == {"units_m": 0.001}
     assert "broken.stl" in capsys.readouterr().err
+
+
+def test_room_is_drawn_last_and_only_when_asked_for():
+    """``room.probability`` 0 draws nothing (scenes and their JSON as before); 1 adds a floor
+    below the table and four walls that enclose every camera and light by 0.3 m, and leaves
+    the rest of the scene as it was; in capture-protocol mode too."""
+    import dataclasses
+
+    from synth.sampler import ProtocolConfig, RoomConfig
+
+    base = SceneConfig()
+    room = RoomConfig(probability=1.0, floor_drop_m=(0.7, 0.9), wall_gap_m=(0.2, 1.5))
+    for cfg in (base, dataclasses.replace(base, protocol=ProtocolConfig(enabled=True))):
+        for k in range(3):
+            a = sample_scene(cfg, 5, k)
+            assert a.backdrop == () and "backdrop" not in a.to_dict()
+            b = sample_scene(dataclasses.replace(cfg, room=room), 5, k)
+            assert dataclasses.replace(b, backdrop=()) == a
+            assert SceneSpec.from_json(b.to_json()) == b
+            floor, *walls = b.backdrop
+            assert len(walls) == 4
+            top = floor.centre[2] + floor.size[2] / 2
+            assert -0.9 <= top <= -0.7
+            lo_x = walls[0].centre[0] + walls[0].size[0] / 2  # inner faces
+            hi_x = walls[1].centre[0] - walls[1].size[0] / 2
+            lo_y = walls[2].centre[1] + walls[2].size[1] / 2
+            hi_y = walls[3].centre[1] - walls[3].size[1] / 2
+            tx, ty = np.array(cfg.table_size_m) / 2
+            assert lo_x <= -tx - 0.2 and hi_x >= tx + 0.2 and lo_y <= -ty - 0.2 and hi_y >= ty + 0.2
+            pts = [np.asarray(v.T_world_cam)[:3, 3] for v in b.views]
+            pts += [np.asarray(li.position) for li in b.lights]
+            for x, y, z in pts:
+                assert lo_x + 0.3 - 1e-9 <= x <= hi_x - 0.3 + 1e-9
+                assert lo_y + 0.3 - 1e-9 <= y <= hi_y - 0.3 + 1e-9
+                assert z <= walls[0].centre[2] + walls[0].size[2] / 2 - 0.3 + 1e-9
+    half = dataclasses.replace(base, room=RoomConfig(probability=0.5))
+    assert 0 < sum(bool(sample_scene(half, 1, k).backdrop) for k in range(20)) < 20
+    with pytest.raises(ValueError, match="room.probability"):
+        RoomConfig(probability=1.5)
