@@ -146,7 +146,6 @@ def pooled(rows: list[dict]) -> dict[tuple[str, str], float]:
 
 def markdown(rows: list[dict], meta: dict) -> str:
     methods = [*CLASSICAL, *NETWORK_PATHS]
-    p = pooled(rows)
     lines = [
         "# Real sensors: completion of real holes",
         "",
@@ -186,7 +185,6 @@ def markdown(rows: list[dict], meta: dict) -> str:
             ratio = vals[NETWORK] / best_classical
             lines.append(f"| {s} | {frames} | " + " | ".join(cells) + f" | {ratio:.2f} |")
         lines.append("")
-    del p
     big = [r for r in rows if r["size"] == [1280, 720]]
     if big:
         t = defaultdict(list)

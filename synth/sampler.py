@@ -122,14 +122,11 @@ def sample_room(
     drop = float(rng.uniform(*cfg.floor_drop_m))
     gaps = rng.uniform(*cfg.wall_gap_m, size=4)
     half = np.array(table_size, np.float64) / 2
+    # the walls' inner faces and top, pushed out to enclose every point of ``inside``
     pts = np.asarray(inside, np.float64).reshape(-1, 3)
-    lo = -half - gaps[:2]
-    hi = half + gaps[2:]
-    if len(pts):
-        lo = np.minimum(lo, pts[:, :2].min(axis=0) - _INSIDE_M)
-        hi = np.maximum(hi, pts[:, :2].max(axis=0) + _INSIDE_M)
-    top = max(cfg.height_m, float(pts[:, 2].max()) + _INSIDE_M) if len(pts) else cfg.height_m
-    (x0, y0), (x1, y1) = lo, hi
+    x0, y0 = np.minimum(-half - gaps[:2], pts[:, :2].min(axis=0, initial=np.inf) - _INSIDE_M)
+    x1, y1 = np.maximum(half + gaps[2:], pts[:, :2].max(axis=0, initial=-np.inf) + _INSIDE_M)
+    top = max(cfg.height_m, float(pts[:, 2].max(initial=-np.inf)) + _INSIDE_M)
     zc, zh = (top - drop) / 2, top + drop
     t = _WALL_M
     w, d = x1 - x0 + 2 * t, y1 - y0 + 2 * t
