@@ -60,6 +60,12 @@ class ModelConfig:
     scaling by ``depth_unit_m``, so the network sees shape, not distance; holes of an unfilled
     input (``fill: none``) stay 0. A direct (non-residual) prediction is then made relative to
     that mean too."""
+    depth_reference_m: float = 0.0
+    """With ``depth_centre``: > 0 also scales each sample's depth by ``depth_reference_m`` over
+    its centre, in and out (the centred input is divided, the predicted correction multiplied,
+    by ``centre / depth_reference_m``), so a room at 2 m reaches the network as the same shapes
+    at the reference distance would, and its corrections grow with distance as the geometry
+    does; 0 = off (differences in ``depth_unit_m`` at every distance)."""
     width: float = 1.0
     """Channel multiplier of the encoder (ResNets: the stem and the four stages, each rounded to
     a multiple of 8) and of ``decoder_channels``; compute falls about as its square. Pretrained
@@ -87,6 +93,10 @@ class ModelConfig:
             )
         if self.depth_unit_m <= 0:
             raise ValueError(f"depth_unit_m must be > 0, got {self.depth_unit_m}")
+        if self.depth_reference_m < 0:
+            raise ValueError(f"depth_reference_m must be >= 0, got {self.depth_reference_m}")
+        if self.depth_reference_m > 0 and not self.depth_centre:
+            raise ValueError("depth_reference_m > 0 needs depth_centre (it scales by the centre)")
         if not 0 < self.width <= 4:
             raise ValueError(f"width must be in (0, 4], got {self.width}")
         if self.width != 1 and self.encoder_weights:

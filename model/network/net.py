@@ -77,28 +77,35 @@ class DepthCompletionNet(nn.Module):
         if cfg.norm == "group":
             batch_to_group_norm(self)
 
-    def _depth(self, raw: torch.Tensor, base: torch.Tensor | None) -> torch.Tensor:
-        out = raw * self.cfg.depth_unit_m
+    def _depth(
+        self, raw: torch.Tensor, base: torch.Tensor | None, unit: torch.Tensor | float
+    ) -> torch.Tensor:
+        out = raw * unit
         if base is not None:
             out = base + out
         return F.softplus(out, beta=SOFTPLUS_BETA, threshold=20.0)
 
     def input_tensor(
         self, rgb: torch.Tensor, depth_fill: torch.Tensor, mask: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+    ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | float]:
         """The encoder's input (B, C, H, W), channels ``cfg.inputs`` in order (RGB normalised
-        with ImageNet statistics, depth centred and in ``depth_unit_m``), and the per-sample
-        centre (B, 1, 1, 1) metres (None without ``depth_centre``)."""
+        with ImageNet statistics, depth centred and in the depth unit), the per-sample centre
+        (B, 1, 1, 1) metres (None without ``depth_centre``), and the depth unit in metres: a
+        float (``depth_unit_m``), or (B, 1, 1, 1) ``depth_unit_m * centre /
+        depth_reference_m`` with a reference depth (the centre clamped to at least 1 cm)."""
         cfg = self.cfg
         centre = None
-        depth_in = depth_fill / cfg.depth_unit_m
+        unit: torch.Tensor | float = cfg.depth_unit_m
+        depth_in = depth_fill / unit
         if cfg.depth_centre:
             known = (depth_fill > 0).to(depth_fill.dtype)
             count = known.sum(dim=(2, 3), keepdim=True).clamp(min=1.0)
             centre = (depth_fill * known).sum(dim=(2, 3), keepdim=True) / count
-            depth_in = (depth_fill - centre) / cfg.depth_unit_m * known
+            if cfg.depth_reference_m > 0:
+                unit = cfg.depth_unit_m * centre.clamp(min=0.01) / cfg.depth_reference_m
+            depth_in = (depth_fill - centre) / unit * known
         named = {"rgb": (rgb - self.rgb_mean) / self.rgb_std, "depth": depth_in, "mask": mask}
-        return torch.cat([named[i] for i in cfg.inputs], dim=1), centre
+        return torch.cat([named[i] for i in cfg.inputs], dim=1), centre, unit
 
     def forward(
         self,
@@ -116,7 +123,7 @@ class DepthCompletionNet(nn.Module):
             )
         cfg = self.cfg
         h, w = rgb.shape[2:]
-        x, centre = self.input_tensor(rgb, depth_fill, mask)
+        x, centre, unit = self.input_tensor(rgb, depth_fill, mask)
         ph, pw = (-h) % self.stride, (-w) % self.stride
         fill = depth_fill
         if ph or pw:
@@ -131,9 +138,11 @@ class DepthCompletionNet(nn.Module):
             if cfg.early_feedback and k > 0 and all_outputs:
                 s = 2**k
                 base = F.avg_pool2d(fill, s) if cfg.residual else centre
-                d = self._depth(next(heads)(y), base)
+                d = self._depth(next(heads)(y), base, unit)
                 early.append(d[:, :, : math.ceil(h / s), : math.ceil(w / s)])
-        depth = self._depth(self.head(y)[:, :, :h, :w], depth_fill if cfg.residual else centre)
+        depth = self._depth(
+            self.head(y)[:, :, :h, :w], depth_fill if cfg.residual else centre, unit
+        )
         if not all_outputs:
             return depth
         rgb_out = None

@@ -109,7 +109,7 @@ def test_vgg_unpooling_puts_values_where_its_encoder_pooled():
     torch.manual_seed(0)
     net = DepthCompletionNet(ModelConfig(encoder="vgg16", upsampling="unpool")).eval()
     rgb, fill, mask = _inputs(b=1, h=64, w=64)  # a multiple of the stride: no padding
-    x, _ = net.input_tensor(rgb, fill, mask)
+    x, _, _ = net.input_tensor(rgb, fill, mask)
     with torch.no_grad():
         enc = net.encoder(x, with_indices=True)
         # the encoder's own pools: recompute the first block's pooling independently
@@ -134,7 +134,7 @@ def test_resnet_unpooling_uses_the_stem_max_pool_indices():
     torch.manual_seed(0)
     net = DepthCompletionNet(ModelConfig(encoder="resnet18", upsampling="unpool")).eval()
     rgb, fill, mask = _inputs(b=1)
-    x, _ = net.input_tensor(rgb, fill, mask)
+    x, _, _ = net.input_tensor(rgb, fill, mask)
     with torch.no_grad():
         enc = net.encoder(x, with_indices=True)
         stem = net.encoder.stem(x)
@@ -221,10 +221,37 @@ def test_depth_input_is_centred_per_sample_and_in_centimetres():
     fill[0, 0, 0, 0] = 1.03  # mean 1.001875 m
     fill[1, 0, :2] = 2.0  # the other half is a hole (0)
     mask = (fill > 0).float()
-    x, centre = net.input_tensor(torch.zeros(2, 3, 4, 4), fill, mask)
+    x, centre, unit = net.input_tensor(torch.zeros(2, 3, 4, 4), fill, mask)
+    assert unit == 0.01
     assert centre.flatten().tolist() == pytest.approx([1.001875, 2.0])
     assert x[0, 0, 0, 0].item() == pytest.approx((1.03 - 1.001875) * 100, rel=1e-4)
     assert (x[1, 0, 2:] == 0).all() and (x[1, 0, :2] == 0).all()
     # the same shape seen from 1 m further gives the same input
-    x2, _ = net.input_tensor(torch.zeros(2, 3, 4, 4), fill + mask, mask)
+    x2, _, _ = net.input_tensor(torch.zeros(2, 3, 4, 4), fill + mask, mask)
     torch.testing.assert_close(x2, x, atol=1e-3, rtol=0)
+
+
+def test_reference_depth_makes_the_network_scale_invariant():
+    torch.manual_seed(0)
+    rgb, fill, mask = _inputs(b=1)
+    corrections = {}
+    for ref in (0.0, 0.5):
+        net = DepthCompletionNet(ModelConfig(width=0.25, depth_reference_m=ref)).eval()
+        torch.nn.init.normal_(net.head.weight, std=0.05)
+        with torch.no_grad():
+            x1, _, unit1 = net.input_tensor(rgb, fill, mask)
+            x3, _, unit3 = net.input_tensor(rgb, 3 * fill, mask)
+            corrections[ref] = [net(rgb, k * fill, mask) - k * fill for k in (1, 3)]
+        if ref:
+            # three times as far: the same input, a unit three times as large
+            torch.testing.assert_close(x3, x1)
+            torch.testing.assert_close(unit3, 3 * unit1)
+    near, far = corrections[0.5]
+    assert near.abs().mean() > 1e-3
+    torch.testing.assert_close(far, 3 * near, atol=1e-5, rtol=1e-4)
+    near, far = corrections[0.0]  # without: centimetres at every distance
+    assert not torch.allclose(far, 3 * near, atol=1e-4)
+    with pytest.raises(ValueError, match="depth_reference_m must be >= 0"):
+        ModelConfig(depth_reference_m=-1.0)
+    with pytest.raises(ValueError, match="needs depth_centre"):
+        ModelConfig(depth_reference_m=0.5, depth_centre=False)
