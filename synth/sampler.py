@@ -92,6 +92,17 @@ class RoomConfig:
     """Range of each wall's distance from its table edge, metres, drawn per wall."""
     height_m: float = 2.0
     """Wall height above the table top, metres."""
+    furniture: tuple[int, int] = (0, 0)
+    """Range of the number of boxes (cabinets, shelves, crates) standing on the floor against
+    the walls, drawn per room after the walls; (0, 0) draws nothing for them."""
+    furniture_size_m: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = (
+        (0.3, 1.2),
+        (0.3, 0.6),
+        (0.3, 1.8),
+    )
+    """Ranges of a box's width along its wall, depth out from it and height above the floor,
+    metres. A box never reaches within 5 cm of the table or 0.3 m of a camera or light: its
+    depth is cut to fit, and a box with no room left is not placed."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.probability <= 1.0:
@@ -102,6 +113,14 @@ class RoomConfig:
                 raise ValueError(f"room.{name} must be 0 <= min <= max, got {lo, hi}")
         if self.height_m <= 0:
             raise ValueError(f"room.height_m must be > 0, got {self.height_m}")
+        lo, hi = self.furniture
+        if not 0 <= lo <= hi:
+            raise ValueError(f"room.furniture must be 0 <= min <= max, got {lo, hi}")
+        for name, (lo, hi) in zip(("width", "depth", "height"), self.furniture_size_m, strict=True):
+            if not 0 < lo <= hi:
+                raise ValueError(
+                    f"room.furniture_size_m {name} must be 0 < min <= max, got {lo, hi}"
+                )
 
 
 _WALL_M = 0.02  # wall and floor thickness
@@ -138,6 +157,9 @@ def sample_room(
         ((w, t, zh), (xc, y0 - t / 2, zc)),
         ((w, t, zh), (xc, y1 + t / 2, zc)),
     ]
+    if cfg.furniture[1] > 0:
+        inner = np.array([[x0, y0], [x1, y1]])
+        boxes += _furniture(cfg, inner, half, drop, pts, rng)
     return tuple(
         BoxSpec(tuple(float(v) for v in size), tuple(float(v) for v in centre))
         for size, centre in boxes
@@ -250,6 +272,50 @@ def _world(cfg: SceneConfig, ambient: float, rng: np.random.Generator):
     """(environment, ambient): an HDRI world, when drawn, replaces the uniform ambient."""
     environment = sample_environment(cfg.lighting, rng)
     return environment, (0.0 if environment.hdri else ambient)
+
+
+def _furniture(
+    cfg: RoomConfig,
+    inner: np.ndarray,
+    half: np.ndarray,
+    drop: float,
+    pts: np.ndarray,
+    rng: np.random.Generator,
+) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+    """(size, centre) of :attr:`RoomConfig.furniture` boxes on the floor (top at ``-drop``),
+    backs against the walls' inner faces ``inner`` ((2, 2): [[x0, y0], [x1, y1]], metres),
+    each kept 5 cm clear of the table (``half``: its half extents) and 0.3 m of ``pts``."""
+    out = []
+    (wlo, whi), (dlo, dhi), (hlo, hhi) = cfg.furniture_size_m
+    for _ in range(int(rng.integers(cfg.furniture[0], cfg.furniture[1] + 1))):
+        wall = int(rng.integers(4))  # x0, x1, y0, y1
+        width, depth, height = rng.uniform(wlo, whi), rng.uniform(dlo, dhi), rng.uniform(hlo, hhi)
+        along = 1 - wall // 2  # the axis the wall runs along: y for the x walls
+        out_axis = 1 - along
+        lo, hi = inner[0, along], inner[1, along]
+        width = min(width, hi - lo)
+        c_along = rng.uniform(lo + width / 2, hi - width / 2)
+        face = inner[wall % 2, out_axis]
+        sign = 1.0 if wall % 2 == 0 else -1.0  # from the wall into the room
+        span = (c_along - width / 2, c_along + width / 2)
+        # room left between the wall and the table (if the box faces it) and every point near it
+        room = np.inf
+        if span[0] < half[along] + 0.05 and span[1] > -half[along] - 0.05:
+            room = abs(face + sign * half[out_axis]) - 0.05
+        for p in pts:
+            if (
+                span[0] - _INSIDE_M < p[along] < span[1] + _INSIDE_M
+                and p[2] < -drop + height + _INSIDE_M
+            ):
+                room = min(room, sign * (p[out_axis] - face) - _INSIDE_M)
+        depth = min(depth, room)
+        if depth < dlo / 2:
+            continue
+        size, centre = [0.0, 0.0, height], [0.0, 0.0, -drop + height / 2]
+        size[along], size[out_axis] = width, depth
+        centre[along], centre[out_axis] = c_along, face + sign * depth / 2
+        out.append((tuple(size), tuple(centre)))
+    return out
 
 
 def _room(cfg: SceneConfig, views, lights, rng: np.random.Generator) -> tuple[BoxSpec, ...]:

@@ -108,3 +108,52 @@ def test_room_is_drawn_last_and_only_when_asked_for():
     assert 0 < sum(bool(sample_scene(half, 1, k).backdrop) for k in range(20)) < 20
     with pytest.raises(ValueError, match="room.probability"):
         RoomConfig(probability=1.5)
+
+
+def test_room_furniture_stands_on_the_floor_against_a_wall_clear_of_table_and_cameras():
+    """``room.furniture``: boxes drawn after the walls (floor and walls as without them), each
+    on the floor, its back on a wall's inner face, 5 cm clear of the table and 0.3 m of every
+    camera and light; a box with no room left is skipped."""
+    import dataclasses
+
+    from synth.sampler import RoomConfig
+
+    walls_only = RoomConfig(probability=1.0, wall_gap_m=(0.2, 1.5))
+    base = dataclasses.replace(SceneConfig(), room=walls_only)
+    furnished = dataclasses.replace(base, room=dataclasses.replace(walls_only, furniture=(3, 6)))
+    counts = []
+    for k in range(8):
+        a, b = sample_scene(base, 7, k), sample_scene(furnished, 7, k)
+        assert b.backdrop[:5] == a.backdrop and dataclasses.replace(b, backdrop=a.backdrop) == a
+        assert SceneSpec.from_json(b.to_json()) == b
+        floor, *walls = a.backdrop
+        floor_top = floor.centre[2] + floor.size[2] / 2
+        faces = [
+            walls[0].centre[0] + walls[0].size[0] / 2,
+            walls[1].centre[0] - walls[1].size[0] / 2,
+            walls[2].centre[1] + walls[2].size[1] / 2,
+            walls[3].centre[1] - walls[3].size[1] / 2,
+        ]
+        tx, ty = np.array(base.table_size_m) / 2
+        pts = [np.asarray(v.T_world_cam)[:3, 3] for v in b.views]
+        pts += [np.asarray(li.position) for li in b.lights]
+        counts.append(len(b.backdrop) - 5)
+        assert 0 <= counts[-1] <= 6
+        for box in b.backdrop[5:]:
+            lo = np.array(box.centre) - np.array(box.size) / 2
+            hi = np.array(box.centre) + np.array(box.size) / 2
+            assert lo[2] == pytest.approx(floor_top)
+            against = [abs(lo[0] - faces[0]), abs(hi[0] - faces[1])]
+            against += [abs(lo[1] - faces[2]), abs(hi[1] - faces[3])]
+            assert min(against) < 1e-9
+            assert faces[0] - 1e-9 <= lo[0] and hi[0] <= faces[1] + 1e-9
+            assert faces[2] - 1e-9 <= lo[1] and hi[1] <= faces[3] + 1e-9
+            gap_to_table = max(lo[0] - tx, -tx - hi[0], lo[1] - ty, -ty - hi[1])
+            assert gap_to_table >= 0.05 - 1e-9
+            for p in pts:  # Chebyshev distance from the box
+                assert np.max(np.maximum(lo - p, p - hi)) >= 0.3 - 1e-9
+    assert sum(counts) >= 8 * 3 // 2  # most drawn boxes find room
+    with pytest.raises(ValueError, match="room.furniture must be"):
+        RoomConfig(furniture=(3, 1))
+    with pytest.raises(ValueError, match="room.furniture_size_m depth"):
+        RoomConfig(furniture_size_m=((0.3, 1.2), (0.0, 0.6), (0.3, 1.8)))
