@@ -11,7 +11,8 @@ centre, or with ``rig.target: parts`` at :func:`parts_centre` of the parts place
 Quantities added later are drawn after the views, and only when the config asks for them:
 the table's texture (``textured`` tables, or ``textures.probability > 0``), the lighting level
 (two or more levels possible), the HDRI (``lighting.hdri_probability > 0``), the room
-(``room.probability > 0``: floor and walls around the table, :func:`sample_room`). A config that
+(``room.probability > 0``: floor and walls around the table, then its furniture if
+``room.furniture`` asks for any, :func:`sample_room`). A config that
 asks for none of them gives the scenes it always gave, and turning them on keeps the table
 preset, parts, materials, poses, views and lights of each (seed, index) (at the dark level the
 same lights, dimmer).
@@ -102,7 +103,7 @@ class RoomConfig:
     )
     """Ranges of a box's width along its wall, depth out from it and height above the floor,
     metres. A box never reaches within 5 cm of the table or 0.3 m of a camera or light: its
-    depth is cut to fit, and a box with no room left is not placed."""
+    depth is cut to fit, and a box left less than half the least depth is not placed."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.probability <= 1.0:
@@ -282,7 +283,7 @@ def _furniture(
     pts: np.ndarray,
     rng: np.random.Generator,
 ) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
-    """(size, centre) of :attr:`RoomConfig.furniture` boxes on the floor (top at ``-drop``),
+    """(size, centre) of :attr:`RoomConfig.furniture` boxes on the floor (its top at ``-drop``),
     backs against the walls' inner faces ``inner`` ((2, 2): [[x0, y0], [x1, y1]], metres),
     each kept 5 cm clear of the table (``half``: its half extents) and 0.3 m of ``pts``."""
     out = []

@@ -238,7 +238,7 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class BoxSpec:
-    """An axis-aligned box of the scene's backdrop (a floor or a wall), world frame.
+    """An axis-aligned box of the scene's backdrop (a floor, a wall, furniture), world frame.
 
     Attributes:
         size: (x, y, z) extent, metres.
@@ -268,7 +268,8 @@ class SceneSpec:
         lighting_level: the lighting level the scene was drawn at (``bright`` or ``dark``, see
             :mod:`synth.lighting`); a label: ``lights``, ``ambient`` and ``environment``
             already hold the level's powers.
-        backdrop: a floor and walls around the table (a robot cell), surfaced like the table
+        backdrop: a floor and walls around the table (a robot cell), then any furniture
+            boxes standing on that floor, all surfaced like the table
             (its material and texture) and labelled as it is (instance 0, not a part); empty:
             the table alone, nothing behind it.
     """
