@@ -1,5 +1,5 @@
-# Experiment (docs/experiments.md, "On real sensors: furniture, a scale-free depth unit and
-# longer runs"): docs/experiments/pile_and_cell.yaml with the cell's rooms furnished (3-6 boxes
+# Experiment (docs/experiments.md, "On real sensors: a per-sample depth unit, GroupNorm,
+# furniture, longer runs"): docs/experiments/pile_and_cell.yaml with the cell's rooms furnished (3-6 boxes
 # on the floor against the walls, scene.room.furniture) and the per-sample depth unit
 # (model.depth_reference_m 0.5). Run from the repository root, with runs/pile60 and runs/cellf60:
 #   synth render --config configs/synth/cell.yaml --out runs/cellf60 --scenes 60 --seed 2000 \
