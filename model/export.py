@@ -1,9 +1,10 @@
 """ONNX export of a trained network, with a parity check against PyTorch in ONNX Runtime.
 
 The exported graph is the network alone: inputs ``rgb`` (N, 3, H, W) float32 in [0, 1],
-``depth_fill`` (N, 1, H, W) float32 metres (the input depth after the checkpoint's fill,
-``model.completers.fill_depth(cfg.fill, ...)``), ``mask`` (N, 1, H, W) float32 validity;
-output ``depth`` (N, 1, H, W) float32 metres. The classical fill stays outside the graph.
+``depth_fill`` (N, K, H, W) float32 metres (the input depth after the checkpoint's fill,
+``model.completers.fill_stack(cfg.fill, ...)``; K = 2 for a pair of fills, else 1), ``mask``
+(N, 1, H, W) float32 validity; output ``depth`` (N, 1, H, W) float32 metres. The classical
+fill stays outside the graph.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def export_onnx(
     net = load_network(checkpoint, "cpu")
     onnx_path = Path(onnx_path)
     onnx_path.parent.mkdir(parents=True, exist_ok=True)
-    args = _example_inputs(height, width, np.random.default_rng(0))
+    args = _example_inputs(height, width, np.random.default_rng(0), net.fill_channels)
     batch = torch.export.Dim("batch", min=1, max=64)
     dynamic_shapes = {"rgb": {0: batch}, "depth_fill": {0: batch}, "mask": {0: batch}}
     tmp = onnx_path.with_name(f".{onnx_path.name}.tmp")
@@ -54,11 +55,13 @@ def export_onnx(
     return onnx_path
 
 
-def _example_inputs(h: int, w: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-    """Plausible inputs: random RGB, depth 0.3-1.5 m with ~20% holes (filled), its mask."""
+def _example_inputs(h: int, w: int, rng: np.random.Generator, k: int = 1) -> tuple[np.ndarray, ...]:
+    """Plausible inputs: random RGB, depth 0.3-1.5 m with ~20% holes (filled; ``k`` fills that
+    agree on the measured pixels), its mask."""
     rgb = rng.random((1, 3, h, w), dtype=np.float32)
-    depth = rng.uniform(0.3, 1.5, (1, 1, h, w)).astype(np.float32)
+    depth = rng.uniform(0.3, 1.5, (1, k, h, w)).astype(np.float32)
     mask = (rng.random((1, 1, h, w)) > 0.2).astype(np.float32)
+    depth = np.where(mask > 0, depth[:, :1], depth)
     return rgb, depth, mask
 
 
@@ -78,7 +81,8 @@ def check_parity(
     rng = np.random.default_rng(seed)
     result = {"tolerance_m": PARITY_TOLERANCE_M, "height": height, "width": width, "batch": {}}
     for n in batches:
-        rgb, depth, mask = (np.concatenate([a] * n) for a in _example_inputs(height, width, rng))
+        inputs = _example_inputs(height, width, rng, net.fill_channels)
+        rgb, depth, mask = (np.concatenate([a] * n) for a in inputs)
         with torch.no_grad():
             ref = net(torch.from_numpy(rgb), torch.from_numpy(depth), torch.from_numpy(mask))
         (got,) = sess.run(["depth"], {"rgb": rgb, "depth_fill": depth, "mask": mask})

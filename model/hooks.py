@@ -183,7 +183,7 @@ class Evaluator:
                 per_domain.setdefault(dom, []).append(i)
             k = cfg.eval.max_frames
             self.indices = sorted(i for idx in per_domain.values() for i in (idx[:k] if k else idx))
-            fill_metrics = self._metrics(lambda b: b["fill"])
+            fill_metrics = self._metrics(lambda b: b["fill"].mean(dim=1, keepdim=True))
             self.fill_result = self._summary(fill_metrics)
             if not math.isfinite(self.fill_result["score"]) and self.region != "holes":
                 print(

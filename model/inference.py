@@ -48,11 +48,11 @@ def run_network(
     mask: torch.Tensor,
     flip: bool = False,
 ) -> torch.Tensor:
-    """``net``'s depth (B, 1, H, W) metres for (B, 3, H, W) RGB in [0, 1], the (B, 1, H, W)
-    filled depth (metres) and validity mask; ``flip``: the mean of that and the mirrored
-    prediction for the left-right mirrored input (test-time augmentation: twice the time;
-    the networks are trained with horizontal flips, and on the learning bench it lowered the
-    part-hole MAE by about 2%)."""
+    """``net``'s depth (B, 1, H, W) metres for (B, 3, H, W) RGB in [0, 1], the (B, K, H, W)
+    filled depth (metres; K = 2 for a pair of fills) and the (B, 1, H, W) validity mask;
+    ``flip``: the mean of that and the mirrored prediction for the left-right mirrored input
+    (test-time augmentation: twice the time; the networks are trained with horizontal flips,
+    and on the learning bench it lowered the part-hole MAE by about 2%)."""
     out = net(rgb, depth_fill, mask)
     if flip:
         mirrored = net(rgb.flip(-1), depth_fill.flip(-1), mask.flip(-1)).flip(-1)
@@ -113,7 +113,8 @@ class NetworkCompleter:
             correction (output minus fill, at the network's scale) and add it to the fill
             made at the frame's own resolution, so that a correction of zero returns that
             fill exactly; costs the fill at native resolution (a full-size joint bilateral:
-            slower than the rest together). False (default): resize back the whole output.
+            slower than the rest together; for a pair of fills, their mean, with the gate's
+            move counted in the correction). False (default): resize back the whole output.
         depth_resize: how measured depth is resized to the network's scale. ``area``
             (default, :func:`resize_depth_area`): a network pixel takes the mean of the
             measured pixels it overlaps, weighted by overlap, and is a hole only where it
@@ -219,10 +220,10 @@ class NetworkCompleter:
         }
 
     def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The network's depth and the fill it was given, (H, W) metres each."""
+        """The network's depth and the fill it was given (a pair's mean), (H, W) metres each."""
         b = self.batch(rgb, depth_raw)
         out = run_network(self.net, b["rgb"], b["fill"], b["mask"], self.flip)
-        return out[0, 0].float().cpu().numpy(), b["fill"][0, 0].float().cpu().numpy()
+        return out[0, 0].float().cpu().numpy(), b["fill"][0].float().mean(0).cpu().numpy()
 
 
 @lru_cache(maxsize=4)

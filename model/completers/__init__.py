@@ -43,7 +43,10 @@ __all__ = [
     "TeleaFill",
     "as_depth",
     "colorization_fill",
+    "check_fill",
+    "fill_channels",
     "fill_depth",
+    "fill_stack",
     "get_completer",
     "ip_basic_fill",
     "joint_bilateral_fill",
@@ -73,24 +76,65 @@ def get_completer(name: str, **params) -> Completer:
 
 
 FILLS = ("none", "nearest", "telea", "ip_basic", "colorization", "joint_bilateral")
-"""Names :func:`fill_depth` accepts: ``none`` (holes stay 0) and the filling completers."""
+"""Names :func:`fill_depth` accepts: ``none`` (holes stay 0) and the filling completers; two or
+more filling completers joined by ``+`` (e.g. ``nearest+joint_bilateral``) are their mean, two
+joined by ``|`` a pair for a network to choose between per pixel (:func:`fill_stack`)."""
+
+
+def check_fill(name: str) -> tuple[str, ...]:
+    """The completers a fill name stands for (one, the parts of an ``a+b`` mean, or the two of an
+    ``a|b`` pair); a clear ``ValueError`` for an unknown part, ``none`` in a mean or pair, a
+    part given twice, ``+`` and ``|`` mixed, or a pair of other than two."""
+    pair = "|" in name
+    parts = tuple(name.split("|" if pair else "+"))
+    bad = [p for p in parts if p not in FILLS]
+    if bad:
+        raise ValueError(
+            f"unknown fill {name!r} ({', '.join(map(repr, bad))}); known: {', '.join(FILLS)}, "
+            "filling ones joined by '+' (their mean), or two joined by '|' (a pair)"
+        )
+    if len(parts) > 1 and ("none" in parts or len(set(parts)) != len(parts)):
+        raise ValueError(f"fill {name!r}: a mean or pair needs distinct filling completers")
+    if pair and len(parts) != 2:
+        raise ValueError(f"fill {name!r}: a pair ('|') has exactly two completers")
+    return parts
+
+
+def fill_channels(name: str) -> int:
+    """Channels of :func:`fill_stack` for ``name``: 2 for an ``a|b`` pair, else 1."""
+    return 2 if len(check_fill(name)) == 2 and "|" in name else 1
 
 
 def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
     """The network's input fill: (H, W, 3) uint8, (H, W) float m -> (H, W) float32 m.
 
-    ``name`` is one of :data:`FILLS`, each completer with its default parameters; ``"none"``
-    returns a copy of ``depth_raw`` (invalid pixels as 0). Only the holes are filled: measured
-    pixels keep their measured depth even where the completer changes them (IP-Basic's
-    dilations and blurs do), so the network corrects the measurement, not a blurred copy.
+    ``name`` is one of :data:`FILLS`, each completer with its default parameters, or filling
+    completers joined by ``+``: the pixelwise mean of their fills (``nearest+joint_bilateral``:
+    nearest keeps depth edges, joint bilateral smooths along the colour; on real frames their
+    mean beats either on some sensors); a pair ``a|b`` gives the mean too (what a network that
+    chooses between them starts from). ``"none"`` returns a copy of ``depth_raw`` (invalid
+    pixels as 0). Only the holes are filled: measured pixels keep their measured depth even
+    where the completer changes them (IP-Basic's dilations and blurs do), so the network
+    corrects the measurement, not a blurred copy.
     """
-    if name not in FILLS:
-        raise ValueError(f"unknown fill {name!r}; known: {', '.join(FILLS)}")
+    parts = check_fill(name)
     depth = as_depth(depth_raw, "depth_raw")
     as_rgb(rgb, depth.shape)
     if name == "none":
         return depth
-    out = get_completer(name).complete(rgb, depth, None)  # type: ignore[arg-type]
+    out = get_completer(parts[0]).complete(rgb, depth, None)  # type: ignore[arg-type]
+    for p in parts[1:]:
+        out = out + get_completer(p).complete(rgb, depth, None)  # type: ignore[arg-type]
+    out = (out / len(parts)).astype(np.float32)
     measured = depth > 0
     out[measured] = depth[measured]
     return out
+
+
+def fill_stack(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
+    """The fill as the network takes it: (K, H, W) float32 metres, K = :func:`fill_channels`:
+    ``fill_depth(name)`` as one channel, or for a pair ``a|b`` the fills of ``a`` and ``b``
+    (measured pixels kept in both)."""
+    if fill_channels(name) == 1:
+        return fill_depth(name, rgb, depth_raw)[None]
+    return np.stack([fill_depth(p, rgb, depth_raw) for p in check_fill(name)])

@@ -7,8 +7,9 @@ transforms. A sample is a dict of float32 tensors:
 - ``depth_raw`` (1, H, W) metres, 0 = invalid
 - ``mask`` (1, H, W) 1 where ``depth_raw`` is valid
 - ``fill`` (1, H, W) metres, ``depth_raw`` with holes filled by the configured classical
-  completer (``ModelConfig.fill``: nearest by default; ``none`` leaves the holes 0); computed
-  once per frame and cached when the input is fixed, per sample when it is re-degraded
+  completer (``ModelConfig.fill``: nearest by default; ``none`` leaves the holes 0; (2, H, W)
+  for a pair ``a|b``, one fill a channel); computed once per frame and cached when the input
+  is fixed, per sample when it is re-degraded
 - ``depth_gt`` (1, H, W) metres, 0 = no ground truth
 - ``parts`` (1, H, W) 1 on a part (instance id > 0 in the frame's instance pass), 0 elsewhere
   and in frames without an instance pass

@@ -26,7 +26,8 @@ def augment_sample(
     flip = bool(rng.random() < 0.5)
     jitter = rng.uniform(1.0 - cfg.color_jitter, 1.0 + cfg.color_jitter, size=3)
     rgb = sample["rgb"].numpy().transpose(1, 2, 0)  # (H, W, 3) view, never written to
-    depths = {k: sample[k].numpy()[0] for k in ("depth_raw", "fill", "depth_gt") if k in sample}
+    # (H, W) each; a fill of K > 1 channels (a pair of fills) as (H, W, K)
+    depths = {k: _hw(sample[k].numpy()) for k in ("depth_raw", "fill", "depth_gt") if k in sample}
     labels = {k: sample[k].numpy()[0] for k in ("parts",) if k in sample}
     h, w = rgb.shape[:2]
     if s != 1.0:
@@ -66,9 +67,15 @@ def augment_sample(
     # np.array copies, so nothing returned shares memory with the (cached) input.
     out = {"rgb": torch.from_numpy(np.array(rgb.transpose(2, 0, 1), np.float32, order="C"))}
     for k, d in depths.items():
-        out[k] = torch.from_numpy(np.array(d, np.float32, order="C"))[None]
+        d = d[None] if d.ndim == 2 else d.transpose(2, 0, 1)
+        out[k] = torch.from_numpy(np.array(d, np.float32, order="C"))
     out["mask"] = (out["depth_raw"] > 0).float()
     return {k: out[k] for k in sample if k in out}
+
+
+def _hw(a: np.ndarray) -> np.ndarray:
+    """(1, H, W) -> (H, W) (a view); (K, H, W) -> (H, W, K) (a copy, as OpenCV takes it)."""
+    return a[0] if a.shape[0] == 1 else np.ascontiguousarray(a.transpose(1, 2, 0))
 
 
 def _window(img: np.ndarray, y: int, x: int, ch: int, cw: int) -> np.ndarray:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from model.completers import fill_depth
+from model.completers import fill_stack
 from realdata.frames import (
     Frame,
     FrameRecord,
@@ -50,7 +50,7 @@ def arrays_to_sample(
         "mask": torch.from_numpy((raw > 0).astype(np.float32))[None],
     }
     if fill is not None:
-        sample["fill"] = torch.from_numpy(np.asarray(fill_depth(fill, rgb, raw), np.float32))[None]
+        sample["fill"] = torch.from_numpy(fill_stack(fill, rgb, raw))
     if depth_gt is not None:
         sample["depth_gt"] = torch.from_numpy(np.asarray(depth_gt, np.float32))[None]
         parts = np.zeros(raw.shape, np.float32) if instance is None else instance > 0
@@ -64,7 +64,7 @@ def refill(sample: dict[str, torch.Tensor], fill: str) -> dict[str, torch.Tensor
     raw = sample["depth_raw"][0].numpy()
     out = dict(sample)
     out["mask"] = (sample["depth_raw"] > 0).float()
-    out["fill"] = torch.from_numpy(np.asarray(fill_depth(fill, rgb, raw), np.float32))[None]
+    out["fill"] = torch.from_numpy(fill_stack(fill, rgb, raw))
     return out
 
 

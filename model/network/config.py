@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from model.completers import FILLS
+from model.completers import check_fill, fill_channels
 from model.network.backbones import scaled_channels
-from model.network.encoders import ENCODERS, INPUTS
+from model.network.encoders import DEFAULT_INPUTS, ENCODERS, INPUTS
 
 # Sharpness of the softplus that keeps depth positive, 1/m: exact identity above 20/b = 2 cm.
 SOFTPLUS_BETA = 1000.0
@@ -29,8 +29,10 @@ class ModelConfig:
     """Optional local file with the torchvision state dict of the encoder's backbone (e.g.
     ``resnet18-f37072fd.pth``); nothing is downloaded. The first convolution is adapted to
     the inputs: RGB filters copied, depth and mask filters set to the mean RGB filter."""
-    inputs: tuple[str, ...] = INPUTS
-    """Input channels, in this order: ``rgb`` (3), ``depth`` (the fill, 1), ``mask`` (1)."""
+    inputs: tuple[str, ...] = DEFAULT_INPUTS
+    """Input channels, in this order: ``rgb`` (3), ``depth`` (the fill, 1), ``mask`` (1), and
+    with a pair ``fill`` ``spread`` (1: half the second fill minus the first, in the depth
+    unit; 0 where they agree, measured pixels included)."""
     upsampling: str = "unpool"
     """Decoder upsampling: ``unpool`` (max-unpooling with the encoder's pooling indices),
     ``deconv`` (4x4 transposed convolution), ``upproj`` (Ma & Karaman's up-projection),
@@ -41,7 +43,12 @@ class ModelConfig:
     """Predict a correction over the input depth (True) or the depth itself (False)."""
     fill: str = "nearest"
     """How the measured depth's holes are filled before the network (``FILLS``): ``none``
-    keeps them 0; the others are the classical completers of :mod:`model.completers`."""
+    keeps them 0; the others are the classical completers of :mod:`model.completers`, names
+    joined by ``+`` their mean (``nearest+joint_bilateral``), and two joined by ``|`` a pair
+    (``nearest|joint_bilateral``, needs ``spread`` in ``inputs`` and ``residual``): the network
+    gets their mean as ``depth`` and half their difference as ``spread``, and its residual base
+    is the mean moved toward either fill by a gate it predicts per pixel (``tanh``, from 0 = the
+    mean at the start to +-1 = one fill), its correction added on top."""
     early_feedback: bool = False
     """Depth heads at each coarser decoder scale (stride 16, 8, 4, 2), for a multi-scale loss;
     only the early-feedback loss trains them, so a training config with them needs
@@ -85,8 +92,18 @@ class ModelConfig:
             raise ValueError(f"unknown upsampling {self.upsampling!r} (known: {UPSAMPLING})")
         if self.norm not in NORMS:
             raise ValueError(f"unknown norm {self.norm!r} (known: {NORMS})")
-        if self.fill not in FILLS:
-            raise ValueError(f"unknown fill {self.fill!r} (known: {FILLS})")
+        check_fill(self.fill)
+        pair = fill_channels(self.fill) == 2
+        if pair != ("spread" in self.inputs):
+            raise ValueError(
+                f"fill {self.fill!r} with inputs {self.inputs}: a pair of fills ('a|b') and the "
+                "'spread' input go together (add 'spread' to inputs, or use one fill)"
+            )
+        if pair and not self.residual:
+            raise ValueError(
+                f"fill {self.fill!r}: a pair of fills needs residual (the gate "
+                "moves the residual base)"
+            )
         if len(self.decoder_channels) != 5:
             raise ValueError(
                 f"decoder_channels needs 5 entries (strides 16 to 1), got {self.decoder_channels}"

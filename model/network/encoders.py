@@ -13,9 +13,11 @@ from torch import nn
 from model.network.backbones import VGG, ResNet, load_torchvision_state
 from realdata.registry import Registry
 
-INPUTS = ("rgb", "depth", "mask")
-"""The network's input names, in channel order."""
-INPUT_CHANNELS = {"rgb": 3, "depth": 1, "mask": 1}
+INPUTS = ("rgb", "depth", "mask", "spread")
+"""The network's input names, in channel order (``spread``: half the difference of a pair of
+fills, only with a pair ``ModelConfig.fill``)."""
+DEFAULT_INPUTS = ("rgb", "depth", "mask")
+INPUT_CHANNELS = {"rgb": 3, "depth": 1, "mask": 1, "spread": 1}
 
 
 @dataclass(frozen=True)

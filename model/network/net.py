@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from model.completers import fill_channels
 from model.network.config import RGB_MEAN, RGB_STD, SOFTPLUS_BETA, ModelConfig
 from model.network.decoder import DecoderLevel
 from model.network.encoders import ENCODERS, INPUT_CHANNELS, EncoderInfo
@@ -40,8 +41,8 @@ class DepthCompletionNet(nn.Module):
 
     forward(rgb, depth_fill, mask, all_outputs=False):
         rgb: (B, 3, H, W) float in [0, 1].
-        depth_fill: (B, 1, H, W) float metres, the input depth (filled as ``cfg.fill``; 0 where
-            unknown).
+        depth_fill: (B, K, H, W) float metres, the input depth (filled as ``cfg.fill``; 0 where
+            unknown); K = 1, or 2 for a pair of fills ``a|b`` (``a`` then ``b``).
         mask: (B, 1, H, W) float, 1 where the measured depth was valid.
     Returns the depth (B, 1, H, W) metres, never negative, or a :class:`NetOutput` with
     ``all_outputs``. Any H, W (padded to the encoder's stride 32 internally).
@@ -65,7 +66,9 @@ class DepthCompletionNet(nn.Module):
             cin = cout
         self.levels = nn.ModuleList(levels)
         self.early_heads = nn.ModuleList(early)
-        self.head = _zero_head(cin, 1)
+        self.fill_channels = fill_channels(cfg.fill)
+        # a pair of fills: a second channel, the gate between them (zero: their mean)
+        self.head = _zero_head(cin, self.fill_channels)
         if not cfg.residual and not cfg.depth_centre:
             with torch.no_grad():
                 self.head.bias.fill_(cfg.init_depth_m / cfg.depth_unit_m)
@@ -89,13 +92,17 @@ class DepthCompletionNet(nn.Module):
         self, rgb: torch.Tensor, depth_fill: torch.Tensor, mask: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | float]:
         """The encoder's input (B, C, H, W), channels ``cfg.inputs`` in order (RGB normalised
-        with ImageNet statistics, depth centred and in the depth unit), the per-sample centre
+        with ImageNet statistics, depth centred and in the depth unit, a pair of fills as their
+        mean and ``spread``, half their difference in the depth unit), the per-sample centre
         (B, 1, 1, 1) metres (None without ``depth_centre``), and the depth unit in metres: a
         float (``depth_unit_m``), or (B, 1, 1, 1) ``depth_unit_m * centre /
         depth_reference_m`` with a reference depth (the centre clamped to at least 1 cm)."""
         cfg = self.cfg
         centre = None
         unit: torch.Tensor | float = cfg.depth_unit_m
+        pair = depth_fill
+        if depth_fill.shape[1] == 2:
+            depth_fill = pair.mean(dim=1, keepdim=True)
         depth_in = depth_fill / unit
         if cfg.depth_centre:
             known = (depth_fill > 0).to(depth_fill.dtype)
@@ -105,6 +112,8 @@ class DepthCompletionNet(nn.Module):
                 unit = cfg.depth_unit_m * centre.clamp(min=0.01) / cfg.depth_reference_m
             depth_in = (depth_fill - centre) / unit * known
         named = {"rgb": (rgb - self.rgb_mean) / self.rgb_std, "depth": depth_in, "mask": mask}
+        if "spread" in cfg.inputs:
+            named["spread"] = (pair[:, 1:2] - pair[:, 0:1]) / (2 * unit)
         return torch.cat([named[i] for i in cfg.inputs], dim=1), centre, unit
 
     def forward(
@@ -116,14 +125,20 @@ class DepthCompletionNet(nn.Module):
     ) -> torch.Tensor | NetOutput:
         if rgb.ndim != 4 or rgb.shape[1] != 3:
             raise ValueError(f"rgb must be (B, 3, H, W), got {tuple(rgb.shape)}")
-        if depth_fill.shape != (rgb.shape[0], 1, *rgb.shape[2:]) or mask.shape != depth_fill.shape:
+        nf = self.fill_channels
+        b_hw = (rgb.shape[0], 1, *rgb.shape[2:])
+        if depth_fill.shape != (b_hw[0], nf, *b_hw[2:]) or mask.shape != b_hw:
             raise ValueError(
-                f"depth_fill and mask must be (B, 1, H, W) like rgb, got "
-                f"{tuple(depth_fill.shape)} and {tuple(mask.shape)}"
+                f"depth_fill must be (B, {nf}, H, W) (fill {self.cfg.fill!r}) and mask "
+                f"(B, 1, H, W) like rgb {tuple(rgb.shape)}, got {tuple(depth_fill.shape)} and "
+                f"{tuple(mask.shape)}"
             )
         cfg = self.cfg
         h, w = rgb.shape[2:]
         x, centre, unit = self.input_tensor(rgb, depth_fill, mask)
+        pair = depth_fill
+        if nf == 2:
+            depth_fill = pair.mean(dim=1, keepdim=True)
         ph, pw = (-h) % self.stride, (-w) % self.stride
         fill = depth_fill
         if ph or pw:
@@ -140,9 +155,12 @@ class DepthCompletionNet(nn.Module):
                 base = F.avg_pool2d(fill, s) if cfg.residual else centre
                 d = self._depth(next(heads)(y), base, unit)
                 early.append(d[:, :, : math.ceil(h / s), : math.ceil(w / s)])
-        depth = self._depth(
-            self.head(y)[:, :, :h, :w], depth_fill if cfg.residual else centre, unit
-        )
+        raw = self.head(y)[:, :, :h, :w]
+        base = depth_fill if cfg.residual else centre
+        if nf == 2:  # the gate moves the base from the mean toward either fill
+            base = base + torch.tanh(raw[:, 1:2]) * (pair[:, 1:2] - pair[:, 0:1]) / 2
+            raw = raw[:, 0:1]
+        depth = self._depth(raw, base, unit)
         if not all_outputs:
             return depth
         rgb_out = None

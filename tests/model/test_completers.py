@@ -12,14 +12,18 @@ from model.completers import (
     COMPLETERS,
     FILLS,
     Completer,
+    check_fill,
     colorization_fill,
+    fill_channels,
     fill_depth,
+    fill_stack,
     get_completer,
     ip_basic_fill,
     joint_bilateral_fill,
     nearest_fill,
     telea_fill,
 )
+from model.network.config import ModelConfig
 
 NAMES = ["input", "nearest", "telea", "ip_basic", "colorization", "joint_bilateral"]
 FILLING = [n for n in NAMES if n != "input"]
@@ -280,6 +284,37 @@ def test_fill_depth(plane_scene):
         np.testing.assert_array_equal(fill_depth(name, rgb, raw), want)
     # ip_basic changes measured pixels (dilation, blur): the fill keeps them
     assert not np.array_equal(run("ip_basic", rgb, raw)[measured], raw[measured])
+
+
+def test_fill_depth_mean(plane_scene):
+    """``a+b`` is the pixelwise mean of the two fills in the holes, the measurement elsewhere."""
+    rgb, _, raw, _ = plane_scene
+    measured = raw > 0
+    nn, jb = fill_depth("nearest", rgb, raw), fill_depth("joint_bilateral", rgb, raw)
+    assert np.abs(nn - jb)[~measured].max() > 1e-3  # the two differ, so the mean is a test
+    both = fill_depth("nearest+joint_bilateral", rgb, raw)
+    assert both.dtype == np.float32
+    np.testing.assert_allclose(both[~measured], 0.5 * (nn + jb)[~measured], atol=1e-6)
+    np.testing.assert_array_equal(both[measured], raw[measured])
+    for bad, why in [
+        ("nearest+bogus", r"'bogus'"),
+        ("none+nearest", "distinct filling"),
+        ("nearest+nearest", "distinct filling"),
+    ]:
+        with pytest.raises(ValueError, match=why):
+            check_fill(bad)
+    pair = fill_stack("nearest|joint_bilateral", rgb, raw)
+    assert pair.shape == (2, *raw.shape) and pair.dtype == np.float32
+    np.testing.assert_array_equal(pair[0], nn)
+    np.testing.assert_array_equal(pair[1], jb)
+    np.testing.assert_array_equal(fill_depth("nearest|joint_bilateral", rgb, raw), both)
+    assert [fill_channels(n) for n in ("nearest", "nearest+telea", "nearest|telea")] == [1, 1, 2]
+    for bad in ("nearest|telea|colorization", "nearest|telea+colorization"):
+        with pytest.raises(ValueError):
+            check_fill(bad)
+    assert ModelConfig(fill="nearest+joint_bilateral").fill == "nearest+joint_bilateral"
+    with pytest.raises(ValueError, match="'bogus'"):
+        ModelConfig(fill="joint_bilateral+bogus")
 
 
 def test_unknown_names():

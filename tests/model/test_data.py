@@ -341,6 +341,27 @@ def test_crop_and_flip_keep_every_map_aligned():
     assert torch.equal(base["depth_gt"], _pattern()["depth_gt"])  # input untouched
 
 
+@pytest.mark.parametrize("s", [1.0, 0.5])
+def test_a_pair_of_fills_moves_as_one_map(s):
+    """A pair fill (2, H, W): both channels cropped, scaled and flipped with the depth."""
+    yy, xx = np.mgrid[0:H, 0:W]
+    gt = (0.5 + (yy * W + xx) * 1e-4).astype(np.float32)
+    raw = np.where((xx + yy) % 7 == 0, 0.0, gt).astype(np.float32)
+    rgb = np.stack([8 * xx, 12 * yy, np.full_like(xx, 100)], -1).astype(np.uint8)
+    base = arrays_to_sample(rgb, raw, gt, fill="nearest|joint_bilateral")
+    assert base["fill"].shape == (2, H, W)
+    cfg = AugmentConfig(crop_hw=(12, 16), hflip=True, scale_range=(s, s))
+    for seed in range(6):
+        out = augment_sample(base, cfg, np.random.default_rng(seed))
+        alone = {k: base[k] if k != "fill" else base[k][1:] for k in base}
+        single = augment_sample(alone, cfg, np.random.default_rng(seed))
+        assert out["fill"].shape == (2, 12, 16)
+        assert torch.equal(out["fill"][1:], single["fill"])  # the second channel as alone
+        m = out["mask"][0] > 0
+        for c in range(2):  # measured pixels are the measurement in both fills
+            assert torch.equal(out["fill"][c][m], out["depth_raw"][0][m])
+
+
 @pytest.mark.parametrize("s", [0.5, 1.7])
 def test_scale_divides_depth_and_never_blends_it(s):
     base = _pattern()

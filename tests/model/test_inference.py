@@ -277,3 +277,34 @@ def test_depth_resize_decides_what_the_network_sees_on_a_resized_frame(tmp_path,
         depth_resize="nearest",
     ).complete(rgb, decode_depth(units, 0.001))
     np.testing.assert_allclose(np.load(tmp_path / "out" / "a.npy"), want, atol=1e-5, rtol=0)
+
+
+def test_a_pair_of_fills_predicts_and_exports(tmp_path):
+    """A ``nearest|joint_bilateral`` network on a resized frame: zero head, the pair's mean;
+    the gate at +1, joint bilateral (both made at the frame's own resolution with
+    ``native_fill``); its ONNX graph takes the two fills as one (N, 2, H, W) input."""
+    from model.completers import fill_depth
+
+    cfg = ModelConfig(
+        width=0.25, fill="nearest|joint_bilateral", inputs=("rgb", "depth", "mask", "spread")
+    )
+    net = DepthCompletionNet(cfg)
+    rgb, _, raw = toy_view(np.random.default_rng(5), 128, 96)
+    for name, gate in (("nearest+joint_bilateral", 0.0), ("joint_bilateral", 50.0)):
+        with torch.no_grad():
+            net.head.bias[1] = gate
+        path = tmp_path / f"pair{gate:g}.pt"
+        torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
+        out = NetworkCompleter(path, "cpu", native_fill=True).complete(rgb, raw, None)
+        np.testing.assert_allclose(out, fill_depth(name, rgb, raw), atol=1e-5, rtol=0)
+        scaled = _with_pixel_scale(path, tmp_path, 64)
+        out = NetworkCompleter(scaled, "cpu").complete(rgb, raw, None)
+        assert out.shape == raw.shape and (out[raw == 0] > 0).all()
+    pytest.importorskip("onnxruntime", reason="install the project's [export] extra")
+    from model.export import export_and_check
+
+    torch.nn.init.normal_(net.head.weight, std=1e-3)
+    path = tmp_path / "pair_perturbed.pt"
+    torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
+    parity = export_and_check(path, tmp_path / "pair.onnx", 48, 64)
+    assert parity["ok"]

@@ -194,7 +194,7 @@ def test_bad_configs_and_shapes_are_refused():
         ModelConfig(decoder_channels=(64, 32))
     net = DepthCompletionNet(ModelConfig())
     rgb, fill, mask = _inputs()
-    with pytest.raises(ValueError, match=r"depth_fill and mask must be \(B, 1, H, W\)"):
+    with pytest.raises(ValueError, match=r"depth_fill must be \(B, 1, H, W\)"):
         net(rgb, fill[:, :, :10], mask)
 
 
@@ -255,3 +255,33 @@ def test_reference_depth_makes_the_network_scale_invariant():
         ModelConfig(depth_reference_m=-1.0)
     with pytest.raises(ValueError, match="needs depth_centre"):
         ModelConfig(depth_reference_m=0.5, depth_centre=False)
+
+
+PAIR = dict(fill="nearest|joint_bilateral", inputs=("rgb", "depth", "mask", "spread"))
+
+
+def test_a_pair_of_fills_starts_at_their_mean_and_its_gate_reaches_either():
+    torch.manual_seed(0)
+    rgb, a, mask = _inputs(b=2)
+    b = torch.where(mask > 0, a, a + 0.2 * torch.rand_like(a))  # the fills agree where measured
+    pair = torch.cat([a, b], dim=1)
+    net = DepthCompletionNet(ModelConfig(width=0.25, **PAIR)).eval()
+    assert net.in_channels == 6 and net.head.out_channels == 2
+    with torch.no_grad():
+        x, _, unit = net.input_tensor(rgb, pair, mask)
+        torch.testing.assert_close(x[:, 5:6], (b - a) / (2 * unit))  # spread, in the unit
+        assert torch.equal(net(rgb, pair, mask), pair.mean(dim=1, keepdim=True))  # zero head
+        for gate, want in ((50.0, b), (-50.0, a)):  # the gate alone: one fill or the other
+            net.head.bias[1] = gate
+            torch.testing.assert_close(net(rgb, pair, mask), want, atol=1e-6, rtol=0)
+            assert net(rgb, pair, mask).shape == want.shape
+        net.head.bias[0] = 1.0  # the correction adds on top of the gated base (1 cm)
+        torch.testing.assert_close(net(rgb, pair, mask), a + 0.01, atol=1e-6, rtol=0)
+    with pytest.raises(ValueError, match=r"depth_fill must be \(B, 2, H, W\)"):
+        net(rgb, a, mask)
+    with pytest.raises(ValueError, match="'spread' input go together"):
+        ModelConfig(fill="nearest|joint_bilateral")
+    with pytest.raises(ValueError, match="'spread' input go together"):
+        ModelConfig(inputs=PAIR["inputs"])
+    with pytest.raises(ValueError, match="needs residual"):
+        ModelConfig(residual=False, **PAIR)
