@@ -52,3 +52,20 @@ def test_real_bench_scores_every_method_and_network_path(tmp_path):
     mine = [r for r in got if r["method"] == real.NETWORK]
     assert len(mine) == 1  # the same checkpoint twice: one key
     np.testing.assert_allclose(mine[0]["mae_mm"], next(iter(pooled.values())), rtol=1e-4)
+
+
+def test_fill_means_bench_scores_each_fill_and_the_means_match_them(tmp_path):
+    from bench import real_fill_means
+
+    sets = tmp_path / "sets"
+    make_toy_dataset(sets / "transfer", scenes=2, views=1, w=64, h=48)
+    out = tmp_path / "out"
+    assert real_fill_means.main(["--sets", str(sets), "--out", str(out)]) == 0
+    rows = json.loads((out / "real_fill_means.json").read_text())["rows"]
+    mae = {r["method"]: r["mae_mm"] for r in rows}
+    assert set(mae) == set(real_fill_means.METHODS)
+    assert all(np.isfinite(v) and v > 0 for v in mae.values())
+    # the pooled MAE of a mean is at most the mean of its parts' (triangle inequality)
+    nn, jb = mae["nearest"], mae["joint_bilateral"]
+    assert mae["nearest+joint_bilateral"] <= 0.5 * (nn + jb) + 1e-6
+    assert "Rows at or below the best single fill" in (out / "real_fill_means.md").read_text()
