@@ -54,6 +54,20 @@ NETWORK_PATHS = {
     "network_nearest_native_fill": {"depth_resize": "nearest", "native_fill": True},
 }
 """The network as ``model predict`` runs it by default, and with its other options."""
+FILL_PATH = "network_fill"
+"""The network's own input fill brought through its default path (resized to its scale by
+area, resized back), no correction: what the network starts from on each frame, so the
+difference to ``network`` is what its correction does there."""
+
+
+class FillThroughPath(NetworkCompleter):
+    """A :class:`NetworkCompleter` whose correction is zero: its fill through its path."""
+
+    name = FILL_PATH
+
+    def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        fill = self.batch(rgb, depth_raw)["fill"][0].float().mean(0).cpu().numpy()
+        return fill, fill
 
 
 def scored(frame: Frame) -> np.ndarray:
@@ -90,6 +104,7 @@ def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[d
         for name, kw in NETWORK_PATHS.items()
     }
     net = nets[NETWORK]
+    nets[FILL_PATH] = FillThroughPath(checkpoint, device, keep_valid=True)
     rows: list[dict] = []
     figure: dict = {}
     for set_name, f, mask, sensor in scored_frames(sets):
@@ -145,7 +160,7 @@ def pooled(rows: list[dict]) -> dict[tuple[str, str], float]:
 
 
 def markdown(rows: list[dict], meta: dict) -> str:
-    methods = [*CLASSICAL, *NETWORK_PATHS]
+    methods = [*CLASSICAL, *NETWORK_PATHS, FILL_PATH]
     lines = [
         "# Real sensors: completion of real holes",
         "",
@@ -157,8 +172,10 @@ def markdown(rows: list[dict], meta: dict) -> str:
         "it: at its training pixel scale, measured pixels kept, the measured depth resized by "
         "area, its whole output resized back; `_native_fill`: its correction added to the "
         "fill made at the frame's resolution instead; `_nearest`: the depth resized by "
-        "nearest neighbour). MAE in mm over the scored "
-        "hole pixels, pooled over each sensor's frames; **bold** = best.",
+        "nearest neighbour; `network_fill`: its own fill through its default path, no "
+        "correction, so `network / its fill` < 1 where the correction helps). MAE in mm over "
+        "the scored hole pixels, pooled over each sensor's frames; **bold** = best (of the "
+        "classical completers and the network's paths).",
         "",
     ]
     for set_name, title in (
@@ -172,18 +189,22 @@ def markdown(rows: list[dict], meta: dict) -> str:
         lines += [
             f"## {title}",
             "",
-            "| sensor | frames | " + " | ".join(methods) + " | network / best classical |",
+            "| sensor | frames | "
+            + " | ".join(methods)
+            + " | network / best classical | network / its fill |",
         ]
-        lines.append("|---|---:|" + "---:|" * (len(methods) + 1))
+        lines.append("|---|---:|" + "---:|" * (len(methods) + 2))
         q = pooled(mine)
         for s in sensors:
             vals = {m: q[(s, m)] for m in methods if (s, m) in q}
-            best = min(vals.values())
+            best = min(v for m, v in vals.items() if m != FILL_PATH)
             best_classical = min(v for m, v in vals.items() if m in CLASSICAL)
             frames = len({r["frame"] for r in mine if r["sensor"] == s})
             cells = [f"**{vals[m]:.2f}**" if vals[m] == best else f"{vals[m]:.2f}" for m in methods]
             ratio = vals[NETWORK] / best_classical
-            lines.append(f"| {s} | {frames} | " + " | ".join(cells) + f" | {ratio:.2f} |")
+            own = vals[NETWORK] / vals[FILL_PATH]
+            row = f"| {s} | {frames} | " + " | ".join(cells) + f" | {ratio:.2f} | {own:.2f} |"
+            lines.append(row)
         lines.append("")
     big = [r for r in rows if r["size"] == [1280, 720]]
     if big:

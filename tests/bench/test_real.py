@@ -35,7 +35,7 @@ def test_real_bench_scores_every_method_and_network_path(tmp_path):
     assert real.main(["--sets", str(sets), "--checkpoint", str(ckpt), "--out", str(out)]) == 0
     rows = json.loads((out / "real.json").read_text())
     methods = {r["method"] for r in rows}
-    assert methods == {*real.CLASSICAL, *real.NETWORK_PATHS}
+    assert methods == {*real.CLASSICAL, *real.NETWORK_PATHS, real.FILL_PATH}
     assert {"sensor", "frame", "region", "method", "mae_mm"} <= set(rows[0])
     assert all(np.isfinite(r["mae_mm"]) and r["pixels"] > 0 for r in rows)
     by = {(r["frame"], r["method"]): r["mae_mm"] for r in rows}
@@ -43,6 +43,10 @@ def test_real_bench_scores_every_method_and_network_path(tmp_path):
     # the four paths are four different answers (area vs nearest, native fill or not)
     assert len({round(by[(frame, m)], 6) for m in real.NETWORK_PATHS}) == 4
     assert "network / best classical" in (out / "real.md").read_text()
+    # the fill through the network's path: not the network (its correction is not zero), and
+    # not its fill (nearest) at the frame's own resolution (it went to half the size and back)
+    fill_path = by[(frame, real.FILL_PATH)]
+    assert fill_path != by[(frame, real.NETWORK)] and fill_path != by[(frame, "nearest")]
 
     paths_out = tmp_path / "paths"
     argv = ["--sets", str(sets), "--checkpoints", str(ckpt), str(ckpt), "--out", str(paths_out)]
