@@ -125,7 +125,9 @@ def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
     out = get_completer(parts[0]).complete(rgb, depth, None)  # type: ignore[arg-type]
     for p in parts[1:]:
         out = out + get_completer(p).complete(rgb, depth, None)  # type: ignore[arg-type]
-    out = (out / len(parts)).astype(np.float32)
+    if len(parts) > 1:
+        out = out / len(parts)
+    out = out.astype(np.float32, copy=False)
     measured = depth > 0
     out[measured] = depth[measured]
     return out
