@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.learning_report import MK, NETWORK, REGIONS, goals, summarise, write_report  # noqa: E402
 from bench.machine import cpu_model  # noqa: E402
-from model.completers import fill_depth, get_completer  # noqa: E402
+from model.completers import fill_stack, get_completer  # noqa: E402
 from model.evaluate import BASELINES  # noqa: E402
 from model.inference import run_network  # noqa: E402
 from model.metrics import EvalItem, score_items  # noqa: E402
@@ -99,9 +99,9 @@ def network_predictor(net: torch.nn.Module, fill: str, device: torch.device, fli
     @torch.inference_mode()
     def predict(f: EvalFrame) -> np.ndarray:
         if fill not in f.fills:  # the input is fixed: fill once per frame
-            f.fills[fill] = fill_depth(fill, f.rgb, f.raw)
+            f.fills[fill] = fill_stack(fill, f.rgb, f.raw)  # (K, H, W): K = 2 for a pair
         rgb = torch.from_numpy(f.rgb.transpose(2, 0, 1).copy()).float()[None] / 255
-        d = torch.from_numpy(f.fills[fill])[None, None]
+        d = torch.from_numpy(f.fills[fill])[None]
         m = torch.from_numpy((f.raw > 0).astype(np.float32))[None, None]
         out = run_network(net, rgb.to(device), d.to(device), m.to(device), flip)
         return out[0, 0].float().cpu().numpy()
