@@ -6,8 +6,10 @@
 # than the shipped network on 9 of 10 real rows in both seeds. Run from the repository root:
 #   model train --config docs/experiments/pile_pair_transfer_holes.yaml --data runs/pile60 \
 #     --out R --set optim.steps=1000 eval.every=250 tensorboard=false log_every=100 [seed=1]
-# Otherwise configs/train/learning.yaml as of 2026-12-22; the candidate for it once the
-# learning bench (bench/learning.py --config this file) confirms the parts.
+# Otherwise configs/train/learning.yaml as of 2026-12-22. Not made the default: on the learning
+# bench (bench/learning.py --config this file, 10 minutes, 3 seeds, AMD EPYC;
+# docs/experiments/learning_epyc/) its part holes are level with the shipped config's (8.95 /
+# 7.58 mm against 8.95 / 7.47) and the parts 9-10% worse: it hardly corrects measured pixels.
 seed: 0
 log_every: 50
 checkpoint_every: 200
