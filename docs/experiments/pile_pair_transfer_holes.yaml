@@ -9,7 +9,8 @@
 # Otherwise configs/train/learning.yaml as of 2026-12-22. Not made the default: on the learning
 # bench (bench/learning.py --config this file, 10 minutes, 3 seeds, AMD EPYC;
 # docs/experiments/learning_epyc/) its part holes are level with the shipped config's (8.95 /
-# 7.58 mm against 8.95 / 7.47) and the parts 9-10% worse: it hardly corrects measured pixels.
+# 7.58 mm against 8.95 / 7.47) and the parts 9-10% worse: it hardly corrects measured pixels
+# (so does the pair without transfer holes, seed 0; docs/experiments.md).
 seed: 0
 log_every: 50
 checkpoint_every: 200
