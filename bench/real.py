@@ -66,7 +66,7 @@ class FillThroughPath(NetworkCompleter):
     name = FILL_PATH
 
     def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        fill = self.batch(rgb, depth_raw)["fill"][0].float().mean(0).cpu().numpy()
+        fill = self.given_fill(self.batch(rgb, depth_raw))
         return fill, fill
 
 

@@ -223,7 +223,13 @@ class NetworkCompleter:
         """The network's depth and the fill it was given (a pair's mean), (H, W) metres each."""
         b = self.batch(rgb, depth_raw)
         out = run_network(self.net, b["rgb"], b["fill"], b["mask"], self.flip)
-        return out[0, 0].float().cpu().numpy(), b["fill"][0].float().mean(0).cpu().numpy()
+        return out[0, 0].float().cpu().numpy(), self.given_fill(b)
+
+    @staticmethod
+    def given_fill(batch: dict[str, torch.Tensor]) -> np.ndarray:
+        """The fill of a :meth:`batch` as the network's residual starts from it: (H, W)
+        metres (a pair's mean)."""
+        return batch["fill"][0].float().mean(0).cpu().numpy()
 
 
 @lru_cache(maxsize=4)
