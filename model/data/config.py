@@ -60,6 +60,12 @@ class SourceConfig:
     redegrade_config: str = ""
     """A YAML file of ``synth.artifacts.parametric.ParametricConfig`` (e.g. from ``synth
     tune``) for ``redegrade``; "" = the parameters the dataset was made with (dataset.json)."""
+    transfer_holes: float | None = None
+    """This source's share (0-1) of training samples given another of its frames' holes
+    (:attr:`AugmentConfig.transfer_holes`); None = ``data.augment.transfer_holes``. With 1.0
+    and ``depth_gt`` set to the measurement itself, real captures without ground truth train
+    by hole transfer: the loss sees the sensor's own depth under holes moved from its other
+    frames."""
 
     def __post_init__(self) -> None:
         if not self.path:
@@ -94,6 +100,10 @@ class SourceConfig:
             )
         if self.split_seed < 0:
             raise ValueError(f"{self.path}: split_seed must be >= 0, got {self.split_seed}")
+        if self.transfer_holes is not None and not 0.0 <= self.transfer_holes <= 1.0:
+            raise ValueError(
+                f"{self.path}: transfer_holes must be in [0, 1], got {self.transfer_holes}"
+            )
 
 
 @dataclass(frozen=True)

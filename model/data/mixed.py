@@ -275,6 +275,14 @@ class MixedDataset(torch.utils.data.Dataset):
         out["mask"] = (out["depth_raw"] > 0).float()
         return out
 
+    def _transfer_share(self, i: int) -> float:
+        """Frame ``i``'s probability of transferred holes: its source's ``transfer_holes``, else
+        the augmentation's (0 without augmentation)."""
+        own = self.sources[self._entries[i].source].transfer_holes
+        if own is not None:
+            return own
+        return self.augment.transfer_holes if self.augment is not None else 0.0
+
     def __getitem__(self, key: int | tuple[int, int]) -> dict[str, torch.Tensor]:
         if isinstance(key, tuple):
             i, seed = int(key[0]), int(key[1])
@@ -282,7 +290,7 @@ class MixedDataset(torch.utils.data.Dataset):
             fresh = self.redegradable(i)
             if fresh:
                 sample = self._redegraded(i, sample, seed)
-            share = self.augment.transfer_holes if self.augment is not None else 0.0
+            share = self._transfer_share(i)
             if share > 0:
                 rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))
                 if rng.random() < share:

@@ -459,3 +459,32 @@ def test_transferred_holes_add_another_frames_holes_and_refill(sources):
     assert gained > 0.01 * len(plain) * plain[0]["depth_raw"].numel()
     with pytest.raises(ValueError, match="transfer_holes"):
         AugmentConfig(transfer_holes=1.5)
+
+
+def test_a_sources_own_transfer_share_overrides_the_augmentations(sources):
+    """``SourceConfig.transfer_holes`` sets that source's share alone: 1.0 moves holes into
+    every sample of it while the augmentation's 0 leaves the other source's samples as they
+    were, and 0.0 turns them off for it under an augmentation share of 1.0."""
+    from dataclasses import replace
+
+    real, synth = sources[0], sources[1]
+    aug = AugmentConfig(hflip=False)
+    ds = MixedDataset([replace(real, transfer_holes=1.0), synth], "train", augment=aug)
+    plain = MixedDataset([real, synth], "train", augment=aug)
+    for i in range(len(ds)):
+        a, b = plain[(i, 3 + i)], ds[(i, 3 + i)]
+        gained = int(((b["depth_raw"] <= 0) & (a["depth_raw"] > 0)).sum())
+        if ds.sources[ds._entries[i].source] is ds.sources[0]:
+            assert gained > 0, i
+        else:
+            assert all(torch.equal(a[k], b[k]) for k in a), i
+    off = MixedDataset(
+        [replace(real, transfer_holes=0.0), synth],
+        "train",
+        augment=AugmentConfig(hflip=False, transfer_holes=1.0),
+    )
+    firsts = [i for i in range(len(off)) if off._entries[i].source == 0]
+    for i in firsts:
+        assert all(torch.equal(plain[(i, 3 + i)][k], off[(i, 3 + i)][k]) for k in plain[0]), i
+    with pytest.raises(ValueError, match="transfer_holes"):
+        replace(real, transfer_holes=-0.1)
