@@ -5,13 +5,14 @@
 
 Each frame of the named datasets of ``bench/real_set.py``'s ``imported/`` folder (real sensor
 frames as ``realdata import`` brought them in) is resized to the network's pixel scale as
-``model predict`` resizes it (focal length ``--fx`` px, the pile renders' 230: RGB by area, the
-measured depth by :func:`model.inference.resize_depth_area`) and written to a ``train`` split
-with ``depth_gt`` = its own measured depth. Trained with ``transfer_holes: 1.0`` on that
-source (``model.data.SourceConfig``), every sample gets another of its frames' holes, moved,
-and the loss sees the sensor's own depth there: real colour, real scenes and real hole shapes,
-no simulation. The frames of these sensors then must not be scored by hole transfer with a
-network trained on them (their measured depth was its target): score on the other sensors.
+``model predict`` resizes it (focal length ``--fx`` px, the pile renders' 230: RGB by area, or
+linearly when enlarging; the measured depth by :func:`model.inference.resize_depth_area`) and
+written to a ``train`` split with ``depth_gt`` = its own measured depth. Trained with
+``transfer_holes: 1.0`` on that source (``model.data.SourceConfig``), every sample gets
+another of its frames' holes, moved, and the loss sees the sensor's own depth there: real
+colour, real scenes and real hole shapes, no simulation. The frames of these sensors then must
+not be scored by hole transfer with a network trained on them (their measured depth was its
+target): score on the other sensors.
 """
 
 from __future__ import annotations
@@ -34,7 +35,13 @@ PILE_FX = 230.0
 
 def write_selfsup_set(imported: Path, sensors: list[str], out: Path, fx: float) -> int:
     """Write the frames of ``imported/<sensor>`` for each of ``sensors`` to ``out``; returns
-    how many were written. A missing dataset raises (it names the folder)."""
+    how many were written. A missing dataset raises (it names the folder) before anything is
+    written."""
+    for name in sensors:
+        if not (imported / name / "frames.jsonl").is_file():
+            raise FileNotFoundError(
+                f"{imported / name}: no frames.jsonl (run bench/real_set.py first)"
+            )
     writer = DatasetWriter(
         out, name="real_selfsup", domain="real",
         generator={"real_selfsup": "bench/real_selfsup_set.py"},
@@ -42,10 +49,7 @@ def write_selfsup_set(imported: Path, sensors: list[str], out: Path, fx: float) 
     )  # fmt: skip
     n = 0
     for name in sensors:
-        root = imported / name
-        if not (root / "frames.jsonl").is_file():
-            raise FileNotFoundError(f"{root}: no frames.jsonl (run bench/real_set.py first)")
-        for f in iter_frames(root, on_error=report_broken_frame):
+        for f in iter_frames(imported / name, on_error=report_broken_frame):
             # a dataset of several scenes keeps them apart; one named as the dataset, as is
             scene = name if f.record.scene == name else f"{name}__{f.record.scene}"
             if writer.has(f"{scene}/{f.record.view}"):
@@ -59,7 +63,9 @@ def write_selfsup_set(imported: Path, sensors: list[str], out: Path, fx: float) 
                 scene=scene,
                 view=f.record.view,
                 split="train",
-                rgb=cv2.resize(f.rgb, size, interpolation=cv2.INTER_AREA),
+                rgb=cv2.resize(
+                    f.rgb, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
+                ),
                 depth_raw=depth,
                 depth_gt=depth.copy(),
                 camera=CameraInfo(

@@ -37,4 +37,5 @@ def test_frames_are_resized_to_the_network_scale_with_their_depth_as_truth(tmp_p
         s = ds[(i, 5 + i)]
         assert ((s["depth_raw"] <= 0) & (s["depth_gt"] > 0)).any(), i
     with pytest.raises(FileNotFoundError, match="missing"):
-        write_selfsup_set(imported, ["missing"], tmp_path / "x", fx)
+        write_selfsup_set(imported, ["cam", "missing"], tmp_path / "x", fx)
+    assert not (tmp_path / "x").exists()  # refused before anything was written
