@@ -6,7 +6,7 @@
 Each frame of the named datasets of ``bench/real_set.py``'s ``imported/`` folder (real sensor
 frames as ``realdata import`` brought them in) is resized to the network's pixel scale as
 ``model predict`` resizes it (focal length ``--fx`` px, the pile renders' 230: RGB by area, or
-linearly when enlarging; the measured depth by :func:`model.inference.resize_depth_area`) and
+linearly when enlarging; the measured depth by area: :func:`model.inference.resize_frame`) and
 written to a ``train`` split with ``depth_gt`` = its own measured depth. Trained with
 ``transfer_holes: 1.0`` on that source (``model.data.SourceConfig``), every sample gets
 another of its frames' holes, moved, and the loss sees the sensor's own depth there: real
@@ -21,11 +21,9 @@ import argparse
 import sys
 from pathlib import Path
 
-import cv2
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from model.inference import resize_depth_area  # noqa: E402
+from model.inference import resize_frame  # noqa: E402
 from realdata.camera import CameraInfo  # noqa: E402
 from realdata.frames import DatasetWriter, iter_frames, report_broken_frame  # noqa: E402
 
@@ -54,22 +52,17 @@ def write_selfsup_set(imported: Path, sensors: list[str], out: Path, fx: float) 
             scene = name if f.record.scene == name else f"{name}__{f.record.scene}"
             if writer.has(f"{scene}/{f.record.view}"):
                 continue
-            h, w = f.depth_raw.shape
-            s = fx / f.camera.intrinsics.fx
-            size = (max(1, round(w * s)), max(1, round(h * s)))
-            depth = resize_depth_area(f.depth_raw, size)
+            rgb, depth = resize_frame(f.rgb, f.depth_raw, fx / f.camera.intrinsics.fx)
             cam = f.camera
             writer.add_view(
                 scene=scene,
                 view=f.record.view,
                 split="train",
-                rgb=cv2.resize(
-                    f.rgb, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
-                ),
+                rgb=rgb,
                 depth_raw=depth,
                 depth_gt=depth.copy(),
                 camera=CameraInfo(
-                    cam.intrinsics.resized(*size),
+                    cam.intrinsics.resized(depth.shape[1], depth.shape[0]),
                     cam.T_world_cam,
                     cam.depth_scale,
                     {**cam.sensor, "truth": "none: its own measurement (hole transfer)"},

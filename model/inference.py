@@ -78,6 +78,21 @@ def resize_depth_area(depth: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return np.where(ok, total / np.where(ok, count, 1.0), 0.0).astype(np.float32)
 
 
+def resize_frame(
+    rgb: np.ndarray, depth_raw: np.ndarray, scale: float, depth_resize: str = "area"
+) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W, 3) uint8 and (H, W) float32 metres (0 = invalid) resized by ``scale`` (each side
+    rounded, at least 1 px) as the network's input is: RGB by area (linearly when enlarging),
+    the depth as ``depth_resize`` says (:data:`DEPTH_RESIZE`: :func:`resize_depth_area`, or
+    the pixel nearest each centre)."""
+    h, w = depth_raw.shape
+    size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    small = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+    if depth_resize == "area":
+        return small, resize_depth_area(depth_raw, size)
+    return small, cv2.resize(depth_raw, size, interpolation=cv2.INTER_NEAREST_EXACT)
+
+
 class NetworkCompleter:
     """A trained :class:`DepthCompletionNet` behind the completer interface, at the pixel
     scale it was trained at.
@@ -189,14 +204,7 @@ class NetworkCompleter:
         if size == (w, h):
             out = self._run(rgb, depth_raw)[0]
         else:
-            small = cv2.resize(
-                rgb, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
-            )
-            if self.depth_resize == "area":
-                raw = resize_depth_area(depth_raw, size)
-            else:
-                raw = cv2.resize(depth_raw, size, interpolation=cv2.INTER_NEAREST_EXACT)
-            small_out, small_fill = self._run(small, raw)
+            small_out, small_fill = self._run(*resize_frame(rgb, depth_raw, s, self.depth_resize))
             if self.native_fill and self.net.cfg.residual:
                 correction = cv2.resize(
                     small_out - small_fill, (w, h), interpolation=cv2.INTER_LINEAR
