@@ -38,6 +38,7 @@ import torch
 
 from model.checkpoint import (
     load_checkpoint,
+    model_config,
     remove_stale_temp_files,
     resolve_device,
     save_checkpoint,
@@ -238,6 +239,23 @@ class Trainer:
         return broadcast_flag(spent, self.d, self.dev)
 
 
+def init_weights(net: torch.nn.Module, path: str | Path, model_cfg, dev: torch.device) -> None:
+    """Load the network weights of checkpoint ``path`` into ``net`` (``init_from``).
+
+    ValueError naming the file when its network is another one than ``model_cfg`` (the keys
+    that differ are listed), FileNotFoundError when it is missing."""
+    ckpt = load_checkpoint(path, dev)
+    theirs, state = model_config(ckpt, source=str(path))
+    if theirs != model_cfg:
+        a, b = to_dict(theirs), to_dict(model_cfg)
+        diff = {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
+        raise ValueError(
+            f"{path}: init_from holds another network than this run's model config "
+            f"(checkpoint, run): {diff}; set model.* to the checkpoint's"
+        )
+    net.load_state_dict(state)
+
+
 def train(
     cfg: TrainConfig,
     data: str | Path | list | None,
@@ -293,6 +311,10 @@ def train(
             print(f"resuming {ckpt_path} at step {state.step}", file=sys.stderr)
             truncate_jsonl(out / "log.jsonl", state.step)
             truncate_jsonl(out / "eval.jsonl", state.step)
+    elif cfg.init_from:
+        init_weights(tr.net, cfg.init_from, cfg.model, dev)
+        if d.main:
+            print(f"network weights from {cfg.init_from}", file=sys.stderr)
     tr.start()
     stop = cfg.optim.steps if max_steps is None else min(max_steps, cfg.optim.steps)
     sampler = MixedBatchSampler(

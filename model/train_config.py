@@ -110,6 +110,11 @@ class TrainConfig:
     eval: EvalConfig = field(default_factory=EvalConfig)
     seed: int = 0
     """Seed of initialisation and batch order."""
+    init_from: str = ""
+    """A checkpoint (``best.pt`` or ``last.pt`` of another run) whose network weights start
+    this run: fine-tuning, e.g. the shipped network on a camera's own captures. Optimiser,
+    schedule and step start afresh; its model config must equal ``model``. Empty = random
+    initialisation. A run folder that holds ``last.pt`` resumes from it instead."""
     log_every: int = 10
     """Steps between progress lines (the log file gets every step)."""
     checkpoint_every: int = 100

@@ -290,3 +290,22 @@ def test_a_pair_of_fills_trains_its_gate_and_evaluates(toy_dataset, tmp_path):
     net_holes = res["methods"]["network"]["all"]["holes"]["pooled"]["MAE"]
     nearest = res["methods"]["nearest"]["all"]["holes"]["pooled"]["MAE"]
     assert res["frames"] == 4 and np.isfinite(net_holes) and net_holes < 2 * nearest
+
+
+def test_init_from_starts_from_a_checkpoints_weights_and_refuses_another_network(
+    toy_dataset, tmp_path
+):
+    from dataclasses import replace
+
+    first = train(_cfg(40), toy_dataset, tmp_path / "first", device="cpu")
+    ckpt = str(tmp_path / "first" / "checkpoints" / "last.pt")
+    fresh = train(_cfg(1), toy_dataset, tmp_path / "fresh", device="cpu")
+    tuned = train(replace(_cfg(1), init_from=ckpt), toy_dataset, tmp_path / "tuned", "cpu")
+    # the same first batch (same seed) and val frames: the trained start scores as its source
+    assert tuned["first_loss"] < 0.8 * fresh["first_loss"]
+    assert tuned["best_score"] < 0.85 * fresh["best_score"]
+    assert abs(tuned["best_score"] - first["best_score"]) < 0.05 * first["best_score"]
+    assert f"init_from: {ckpt}" in (tmp_path / "tuned" / "config.yaml").read_text()
+    wider = replace(_cfg(1), model=ModelConfig(width=0.5), init_from=ckpt)
+    with pytest.raises(ValueError, match=r"last\.pt: init_from holds another network.*width"):
+        train(wider, toy_dataset, tmp_path / "wider", device="cpu")
