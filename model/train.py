@@ -239,8 +239,8 @@ class Trainer:
         return broadcast_flag(spent, self.d, self.dev)
 
 
-def init_weights(net: torch.nn.Module, path: str | Path, model_cfg, dev: torch.device) -> None:
-    """Load the network weights of checkpoint ``path`` into ``net`` (``init_from``).
+def init_weights(path: str | Path, model_cfg, dev: torch.device) -> dict:
+    """The network weights of checkpoint ``path`` (``init_from``), checked to fit ``model_cfg``.
 
     ValueError naming the file when its network is another one than ``model_cfg`` (the keys
     that differ are listed), FileNotFoundError when it is missing."""
@@ -253,7 +253,7 @@ def init_weights(net: torch.nn.Module, path: str | Path, model_cfg, dev: torch.d
             f"{path}: init_from holds another network than this run's model config "
             f"(checkpoint, run): {diff}; set model.* to the checkpoint's"
         )
-    net.load_state_dict(state)
+    return state
 
 
 def train(
@@ -287,6 +287,8 @@ def train(
             f"{ckpt_path}: this run folder holds a run with another config "
             f"(see {out / 'config.yaml'}); resume with the same config or use a new --out"
         )
+    # checked before anything is written: a wrong init_from fails at once
+    init_state = init_weights(cfg.init_from, cfg.model, dev) if cfg.init_from and not ckpt else None
     train_set = MixedDataset(sources, "train", cfg.model.fill, cfg.data.augment, cfg.data.cache)
     if d.main:
         write_resolved(
@@ -311,8 +313,8 @@ def train(
             print(f"resuming {ckpt_path} at step {state.step}", file=sys.stderr)
             truncate_jsonl(out / "log.jsonl", state.step)
             truncate_jsonl(out / "eval.jsonl", state.step)
-    elif cfg.init_from:
-        init_weights(tr.net, cfg.init_from, cfg.model, dev)
+    elif init_state is not None:
+        tr.net.load_state_dict(init_state)
         if d.main:
             print(f"network weights from {cfg.init_from}", file=sys.stderr)
     tr.start()

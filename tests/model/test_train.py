@@ -309,3 +309,7 @@ def test_init_from_starts_from_a_checkpoints_weights_and_refuses_another_network
     wider = replace(_cfg(1), model=ModelConfig(width=0.5), init_from=ckpt)
     with pytest.raises(ValueError, match=r"last\.pt: init_from holds another network.*width"):
         train(wider, toy_dataset, tmp_path / "wider", device="cpu")
+    missing = replace(_cfg(1), init_from=str(tmp_path / "nowhere.pt"))
+    with pytest.raises(FileNotFoundError, match="nowhere.pt: checkpoint not found"):
+        train(missing, toy_dataset, tmp_path / "missing", device="cpu")
+    assert not (tmp_path / "wider").exists() and not (tmp_path / "missing").exists()
