@@ -209,6 +209,10 @@ class Trainer:
             pos = schedule_position(s.step, s.train_seconds, cfg.optim)
             for g in opt.param_groups:
                 g["lr"] = cfg.optim.lr * lr_factor(pos, cfg.optim)
+        if cfg.freeze_norm_stats:  # after every net.train() (the validation hook calls it)
+            for m in self.net.modules():
+                if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
+                    m.eval()
         batch = {k: v.to(self.dev, non_blocking=True) for k, v in batch.items()}
         with torch.autocast(self.dev.type, dtype=torch.float16, enabled=self.use_amp):
             outp = self.model(batch["rgb"], batch["fill"], batch["mask"], all_outputs=True)

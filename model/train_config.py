@@ -115,6 +115,11 @@ class TrainConfig:
     this run: fine-tuning, e.g. the shipped network on a camera's own captures. Optimiser,
     schedule and step start afresh; its model config must equal ``model``. Empty = random
     initialisation. A run folder that holds ``last.pt`` resumes from it instead."""
+    freeze_norm_stats: bool = False
+    """Keep the BatchNorm layers' running statistics as ``init_from``'s network has them
+    (those layers in eval mode while training; their scale and shift still learn): for
+    fine-tuning on frames of another domain without moving the statistics the network's
+    own domain is normalised with. Needs ``init_from`` and ``model.norm: batch``."""
     log_every: int = 10
     """Steps between progress lines (the log file gets every step)."""
     checkpoint_every: int = 100
@@ -147,6 +152,11 @@ class TrainConfig:
             )
         if self.threads < 0:
             raise ValueError(f"threads must be >= 0, got {self.threads}")
+        if self.freeze_norm_stats and not (self.init_from and m.norm == "batch"):
+            raise ValueError(
+                "freeze_norm_stats keeps the BatchNorm statistics of init_from's network: "
+                "it needs init_from set and model.norm: batch"
+            )
 
 
 def lr_factor(step: float, cfg: OptimConfig) -> float:

@@ -313,3 +313,30 @@ def test_init_from_starts_from_a_checkpoints_weights_and_refuses_another_network
     with pytest.raises(FileNotFoundError, match="nowhere.pt: checkpoint not found"):
         train(missing, toy_dataset, tmp_path / "missing", device="cpu")
     assert not (tmp_path / "wider").exists() and not (tmp_path / "missing").exists()
+
+
+def test_freeze_norm_stats_keeps_the_init_networks_batchnorm_statistics(toy_dataset, tmp_path):
+    from dataclasses import replace
+
+    from model.checkpoint import load_checkpoint
+
+    train(_cfg(5), toy_dataset, tmp_path / "first", device="cpu")
+    ckpt = str(tmp_path / "first" / "checkpoints" / "last.pt")
+    base = replace(_cfg(5), init_from=ckpt)
+    train(base, toy_dataset, tmp_path / "moving", device="cpu")
+    train(replace(base, freeze_norm_stats=True), toy_dataset, tmp_path / "frozen", device="cpu")
+
+    def stats(run):
+        sd = load_checkpoint(tmp_path / run / "checkpoints" / "last.pt")["model"]
+        return {k: v for k, v in sd.items() if k.endswith(("running_mean", "running_var"))}
+
+    src, moving, frozen = stats("first"), stats("moving"), stats("frozen")
+    assert src and all(torch.equal(src[k], frozen[k]) for k in src)
+    assert not all(torch.equal(src[k], moving[k]) for k in src)
+    # the weights, BatchNorm's scale among them, still learn
+    a = load_checkpoint(ckpt)["model"]
+    b = load_checkpoint(tmp_path / "frozen" / "checkpoints" / "last.pt")["model"]
+    scales = [k.removesuffix("running_mean") + "weight" for k in src if k.endswith("running_mean")]
+    assert any(not torch.equal(a[k], b[k]) for k in scales)
+    with pytest.raises(ValueError, match="freeze_norm_stats .* needs init_from"):
+        replace(_cfg(5), freeze_norm_stats=True)
