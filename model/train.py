@@ -142,6 +142,9 @@ class Trainer:
         if d.world_size > 1 and dev.type == "cuda" and cfg.model.norm == "batch":
             net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
         self.net = net
+        norms = [m for m in net.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+        self.frozen_norms = norms if cfg.freeze_norm_stats else []
+        """BatchNorm layers held in eval mode while training (``freeze_norm_stats``)."""
         self.opt = make_optimizer(cfg.optim, net)
         self.sched = torch.optim.lr_scheduler.LambdaLR(self.opt, lambda s: lr_factor(s, cfg.optim))
         self.use_amp = cfg.optim.amp and dev.type == "cuda"
@@ -209,10 +212,8 @@ class Trainer:
             pos = schedule_position(s.step, s.train_seconds, cfg.optim)
             for g in opt.param_groups:
                 g["lr"] = cfg.optim.lr * lr_factor(pos, cfg.optim)
-        if cfg.freeze_norm_stats:  # after every net.train() (the validation hook calls it)
-            for m in self.net.modules():
-                if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
-                    m.eval()
+        for m in self.frozen_norms:  # after every net.train() (the validation hook calls it)
+            m.eval()
         batch = {k: v.to(self.dev, non_blocking=True) for k, v in batch.items()}
         with torch.autocast(self.dev.type, dtype=torch.float16, enabled=self.use_amp):
             outp = self.model(batch["rgb"], batch["fill"], batch["mask"], all_outputs=True)
