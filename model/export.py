@@ -2,7 +2,7 @@
 
 The exported graph is the network alone: inputs ``rgb`` (N, 3, H, W) float32 in [0, 1],
 ``depth_fill`` (N, K, H, W) float32 metres (the input depth after the checkpoint's fill,
-``model.completers.fill_stack(cfg.fill, ...)``; K = 2 for a pair of fills, else 1), ``mask``
+``model.completers.fill_stack(cfg.fill, ...)``; K for a choice of K fills, else 1), ``mask``
 (N, 1, H, W) float32 validity; output ``depth`` (N, 1, H, W) float32 metres. The classical
 fill stays outside the graph.
 """

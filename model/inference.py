@@ -49,7 +49,7 @@ def run_network(
     flip: bool = False,
 ) -> torch.Tensor:
     """``net``'s depth (B, 1, H, W) metres for (B, 3, H, W) RGB in [0, 1], the (B, K, H, W)
-    filled depth (metres; K = 2 for a pair of fills) and the (B, 1, H, W) validity mask;
+    filled depth (metres; K fills for a choice ``a|b|...``) and the (B, 1, H, W) validity mask;
     ``flip``: the mean of that and the mirrored prediction for the left-right mirrored input
     (test-time augmentation: twice the time; the networks are trained with horizontal flips,
     and on the learning bench it lowered the part-hole MAE by about 2%)."""
@@ -128,7 +128,7 @@ class NetworkCompleter:
             correction (output minus fill, at the network's scale) and add it to the fill
             made at the frame's own resolution, so that a correction of zero returns that
             fill exactly; costs the fill at native resolution (a full-size joint bilateral:
-            slower than the rest together; for a pair of fills, their mean, with the gate's
+            slower than the rest together; for a choice of fills, their mean, with the gate's
             move counted in the correction). False (default): resize back the whole output.
         depth_resize: how measured depth is resized to the network's scale. ``area``
             (default, :func:`resize_depth_area`): a network pixel takes the mean of the
@@ -228,7 +228,7 @@ class NetworkCompleter:
         }
 
     def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The network's depth and the fill it was given (a pair's mean), (H, W) metres each."""
+        """The network's depth and the fill it was given (a choice's mean), (H, W) metres each."""
         b = self.batch(rgb, depth_raw)
         out = run_network(self.net, b["rgb"], b["fill"], b["mask"], self.flip)
         return out[0, 0].float().cpu().numpy(), self.given_fill(b)
@@ -236,7 +236,7 @@ class NetworkCompleter:
     @staticmethod
     def given_fill(batch: dict[str, torch.Tensor]) -> np.ndarray:
         """The fill of a :meth:`batch` as the network's residual starts from it: (H, W)
-        metres (a pair's mean)."""
+        metres (a choice's mean)."""
         return batch["fill"][0].float().mean(0).cpu().numpy()
 
 

@@ -34,6 +34,7 @@ from realdata.registry import Registry
 __all__ = [
     "COMPLETERS",
     "FILLS",
+    "MAX_CHOICE",
     "ColorizationFill",
     "Completer",
     "IPBasicFill",
@@ -77,14 +78,19 @@ def get_completer(name: str, **params) -> Completer:
 
 FILLS = ("none", "nearest", "telea", "ip_basic", "colorization", "joint_bilateral")
 """Names :func:`fill_depth` accepts: ``none`` (holes stay 0) and the filling completers; two or
-more filling completers joined by ``+`` (e.g. ``nearest+joint_bilateral``) are their mean, two
-joined by ``|`` a pair for a network to choose between per pixel (:func:`fill_stack`)."""
+more filling completers joined by ``+`` (e.g. ``nearest+joint_bilateral``) are their mean, two to
+:data:`MAX_CHOICE` joined by ``|`` a choice for a network to make per pixel (a pair ``a|b``,
+three ``a|b|c``; :func:`fill_stack`)."""
+
+MAX_CHOICE = 4
+"""Most completers in an ``a|b|...`` choice of fills."""
 
 
 def check_fill(name: str) -> tuple[str, ...]:
-    """The completers a fill name stands for (one, the parts of an ``a+b`` mean, or the two of an
-    ``a|b`` pair); a clear ``ValueError`` for an unknown part, ``none`` in a mean or pair, a
-    part given twice, ``+`` and ``|`` mixed, or a pair of other than two."""
+    """The completers a fill name stands for (one, the parts of an ``a+b`` mean, or those of an
+    ``a|b|...`` choice); a clear ``ValueError`` for an unknown part, ``none`` in a mean or
+    choice, a part given twice, ``+`` and ``|`` mixed, or a choice of more than
+    :data:`MAX_CHOICE`."""
     pair = "|" in name
     parts = tuple(name.split("|" if pair else "+"))
     bad = [p for p in parts if p not in FILLS]
@@ -94,15 +100,18 @@ def check_fill(name: str) -> tuple[str, ...]:
             "filling ones joined by '+' (their mean), or two joined by '|' (a pair)"
         )
     if len(parts) > 1 and ("none" in parts or len(set(parts)) != len(parts)):
-        raise ValueError(f"fill {name!r}: a mean or pair needs distinct filling completers")
-    if pair and len(parts) != 2:
-        raise ValueError(f"fill {name!r}: a pair ('|') has exactly two completers")
+        raise ValueError(f"fill {name!r}: a mean or choice needs distinct filling completers")
+    if pair and len(parts) > MAX_CHOICE:
+        raise ValueError(
+            f"fill {name!r}: a choice ('|') has 2 to {MAX_CHOICE} completers, got {len(parts)}"
+        )
     return parts
 
 
 def fill_channels(name: str) -> int:
-    """Channels of :func:`fill_stack` for ``name``: 2 for an ``a|b`` pair, else 1."""
-    return 2 if len(check_fill(name)) == 2 and "|" in name else 1
+    """Channels of :func:`fill_stack` for ``name``: K for a choice of K fills (``a|b``: 2,
+    ``a|b|c``: 3), else 1."""
+    return len(check_fill(name)) if "|" in name else 1
 
 
 def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
@@ -111,11 +120,11 @@ def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
     ``name`` is one of :data:`FILLS`, each completer with its default parameters, or filling
     completers joined by ``+``: the pixelwise mean of their fills (``nearest+joint_bilateral``:
     nearest keeps depth edges, joint bilateral smooths along the colour; on real frames their
-    mean beats either on some sensors); a pair ``a|b`` gives the mean too (what a network that
-    chooses between them starts from). ``"none"`` returns a copy of ``depth_raw`` (invalid
-    pixels as 0). Only the holes are filled: measured pixels keep their measured depth even
-    where the completer changes them (IP-Basic's dilations and blurs do), so the network
-    corrects the measurement, not a blurred copy.
+    mean beats either on some sensors); a choice ``a|b`` (``a|b|c``) gives the mean too (what
+    a network that chooses between them starts from). ``"none"`` returns a copy of
+    ``depth_raw`` (invalid pixels as 0). Only the holes are filled: measured pixels keep their
+    measured depth even where the completer changes them (IP-Basic's dilations and blurs do),
+    so the network corrects the measurement, not a blurred copy.
     """
     parts = check_fill(name)
     depth = as_depth(depth_raw, "depth_raw")
@@ -135,8 +144,8 @@ def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
 
 def fill_stack(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
     """The fill as the network takes it: (K, H, W) float32 metres, K = :func:`fill_channels`:
-    ``fill_depth(name)`` as one channel, or for a pair ``a|b`` the fills of ``a`` and ``b``
-    (measured pixels kept in both)."""
+    ``fill_depth(name)`` as one channel, or for a choice ``a|b|...`` the fill of each, in
+    order (measured pixels kept in all)."""
     if fill_channels(name) == 1:
         return fill_depth(name, rgb, depth_raw)[None]
     return np.stack([fill_depth(p, rgb, depth_raw) for p in check_fill(name)])

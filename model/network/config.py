@@ -31,8 +31,9 @@ class ModelConfig:
     the inputs: RGB filters copied, depth and mask filters set to the mean RGB filter."""
     inputs: tuple[str, ...] = DEFAULT_INPUTS
     """Input channels, in this order: ``rgb`` (3), ``depth`` (the fill, 1), ``mask`` (1), and
-    with a pair ``fill`` ``spread`` (1: half the second fill minus the first, in the depth
-    unit; 0 where they agree, measured pixels included)."""
+    with a choice of K fills ``spread`` (K - 1: each fill but the first minus their mean, in
+    the depth unit; for a pair, half the second minus the first; 0 where they agree, measured
+    pixels included)."""
     upsampling: str = "unpool"
     """Decoder upsampling: ``unpool`` (max-unpooling with the encoder's pooling indices),
     ``deconv`` (4x4 transposed convolution), ``upproj`` (Ma & Karaman's up-projection),
@@ -48,7 +49,11 @@ class ModelConfig:
     (``nearest|joint_bilateral``, needs ``spread`` in ``inputs`` and ``residual``): the network
     gets their mean as ``depth`` and half their difference as ``spread``, and its residual base
     is the mean moved toward either fill by a gate it predicts per pixel (``tanh``, from 0 = the
-    mean at the start to +-1 = one fill), its correction added on top."""
+    mean at the start to +-1 = one fill), its correction added on top. Three or four joined by
+    ``|`` (``nearest|joint_bilateral|colorization``) are a choice among them: ``spread`` has a
+    channel per fill but the first (its difference to the mean), and the base is the fills
+    weighted by a per-pixel softmax over K logits the head predicts (the first fixed at 0; all
+    0 at the start = the mean)."""
     early_feedback: bool = False
     """Depth heads at each coarser decoder scale (stride 16, 8, 4, 2), for a multi-scale loss;
     only the early-feedback loss trains them, so a training config with them needs
@@ -93,15 +98,15 @@ class ModelConfig:
         if self.norm not in NORMS:
             raise ValueError(f"unknown norm {self.norm!r} (known: {NORMS})")
         check_fill(self.fill)
-        pair = fill_channels(self.fill) == 2
+        pair = fill_channels(self.fill) > 1
         if pair != ("spread" in self.inputs):
             raise ValueError(
-                f"fill {self.fill!r} with inputs {self.inputs}: a pair of fills ('a|b') and the "
+                f"fill {self.fill!r} with inputs {self.inputs}: a choice of fills ('a|b') and the "
                 "'spread' input go together (add 'spread' to inputs, or use one fill)"
             )
         if pair and not self.residual:
             raise ValueError(
-                f"fill {self.fill!r}: a pair of fills needs residual (the gate "
+                f"fill {self.fill!r}: a choice of fills needs residual (the gate "
                 "moves the residual base)"
             )
         if len(self.decoder_channels) != 5:
@@ -123,6 +128,15 @@ class ModelConfig:
             )
         if self.width != 1 and self.encoder == "vgg16":
             raise ValueError("width != 1 is implemented for the ResNet encoders only")
+
+    def encoder_inputs(self) -> tuple[str, ...]:
+        """``inputs`` as the encoder's first convolution takes them: ``spread`` once per fill of
+        a choice but the first (``INPUT_CHANNELS`` gives each name's channels)."""
+        k = fill_channels(self.fill)
+        out: list[str] = []
+        for name in self.inputs:
+            out += [name] * (k - 1 if name == "spread" else 1)
+        return tuple(out)
 
     def decoder_widths(self) -> tuple[int, ...]:
         """``decoder_channels`` times ``width``, each rounded to a multiple of 8 (at least 8)."""

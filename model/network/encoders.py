@@ -14,8 +14,9 @@ from model.network.backbones import VGG, ResNet, load_torchvision_state
 from realdata.registry import Registry
 
 INPUTS = ("rgb", "depth", "mask", "spread")
-"""The network's input names, in channel order (``spread``: half the difference of a pair of
-fills, only with a pair ``ModelConfig.fill``)."""
+"""The network's input names, in channel order (``spread``: the differences of a choice of
+fills, only with a choice ``ModelConfig.fill``; one channel per fill but the first,
+``ModelConfig.encoder_inputs``)."""
 DEFAULT_INPUTS = ("rgb", "depth", "mask")
 INPUT_CHANNELS = {"rgb": 3, "depth": 1, "mask": 1, "spread": 1}
 

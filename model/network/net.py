@@ -42,7 +42,7 @@ class DepthCompletionNet(nn.Module):
     forward(rgb, depth_fill, mask, all_outputs=False):
         rgb: (B, 3, H, W) float in [0, 1].
         depth_fill: (B, K, H, W) float metres, the input depth (filled as ``cfg.fill``; 0 where
-            unknown); K = 1, or 2 for a pair of fills ``a|b`` (``a`` then ``b``).
+            unknown); K = 1, or the fills of a choice ``a|b`` (``a|b|c``) in order.
         mask: (B, 1, H, W) float, 1 where the measured depth was valid.
     Returns the depth (B, 1, H, W) metres, never negative, or a :class:`NetOutput` with
     ``all_outputs``. Any H, W (padded to the encoder's stride 32 internally).
@@ -54,9 +54,9 @@ class DepthCompletionNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         build = ENCODERS.lookup(cfg.encoder)
-        self.encoder = build(tuple(cfg.inputs), cfg.encoder_weights, cfg.width)
+        self.encoder = build(cfg.encoder_inputs(), cfg.encoder_weights, cfg.width)
         info: EncoderInfo = self.encoder.info
-        self.in_channels = sum(INPUT_CHANNELS[i] for i in cfg.inputs)
+        self.in_channels = sum(INPUT_CHANNELS[i] for i in cfg.encoder_inputs())
         cin = info.bottom_channels
         levels, early = [], []
         for k, cout in zip(range(4, -1, -1), cfg.decoder_widths(), strict=True):
@@ -67,7 +67,8 @@ class DepthCompletionNet(nn.Module):
         self.levels = nn.ModuleList(levels)
         self.early_heads = nn.ModuleList(early)
         self.fill_channels = fill_channels(cfg.fill)
-        # a pair of fills: a second channel, the gate between them (zero: their mean)
+        # a choice of K fills: K - 1 more channels, the gate between a pair (tanh) or the
+        # logits of all but the first (softmax); zero: their mean
         self.head = _zero_head(cin, self.fill_channels)
         if not cfg.residual and not cfg.depth_centre:
             with torch.no_grad():
@@ -92,8 +93,9 @@ class DepthCompletionNet(nn.Module):
         self, rgb: torch.Tensor, depth_fill: torch.Tensor, mask: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | float]:
         """The encoder's input (B, C, H, W), channels ``cfg.inputs`` in order (RGB normalised
-        with ImageNet statistics, depth centred and in the depth unit, a pair of fills as their
-        mean and ``spread``, half their difference in the depth unit), the per-sample centre
+        with ImageNet statistics, depth centred and in the depth unit, a choice of fills as their
+        mean and ``spread``, each fill but the first minus the mean in the depth unit: half
+        the difference of a pair), the per-sample centre
         (B, 1, 1, 1) metres (None without ``depth_centre``), and the depth unit in metres: a
         float (``depth_unit_m``), or (B, 1, 1, 1) ``depth_unit_m * centre /
         depth_reference_m`` with a reference depth (the centre clamped to at least 1 cm)."""
@@ -101,7 +103,7 @@ class DepthCompletionNet(nn.Module):
         centre = None
         unit: torch.Tensor | float = cfg.depth_unit_m
         pair = depth_fill
-        if depth_fill.shape[1] == 2:
+        if depth_fill.shape[1] > 1:
             depth_fill = pair.mean(dim=1, keepdim=True)
         depth_in = depth_fill / unit
         if cfg.depth_centre:
@@ -113,7 +115,10 @@ class DepthCompletionNet(nn.Module):
             depth_in = (depth_fill - centre) / unit * known
         named = {"rgb": (rgb - self.rgb_mean) / self.rgb_std, "depth": depth_in, "mask": mask}
         if "spread" in cfg.inputs:
-            named["spread"] = (pair[:, 1:2] - pair[:, 0:1]) / (2 * unit)
+            if pair.shape[1] == 2:
+                named["spread"] = (pair[:, 1:2] - pair[:, 0:1]) / (2 * unit)
+            else:
+                named["spread"] = (pair[:, 1:] - depth_fill) / unit
         return torch.cat([named[i] for i in cfg.inputs], dim=1), centre, unit
 
     def forward(
@@ -137,7 +142,7 @@ class DepthCompletionNet(nn.Module):
         h, w = rgb.shape[2:]
         x, centre, unit = self.input_tensor(rgb, depth_fill, mask)
         pair = depth_fill
-        if nf == 2:
+        if nf > 1:
             depth_fill = pair.mean(dim=1, keepdim=True)
         ph, pw = (-h) % self.stride, (-w) % self.stride
         fill = depth_fill
@@ -159,6 +164,10 @@ class DepthCompletionNet(nn.Module):
         base = depth_fill if cfg.residual else centre
         if nf == 2:  # the gate moves the base from the mean toward either fill
             base = base + torch.tanh(raw[:, 1:2]) * (pair[:, 1:2] - pair[:, 0:1]) / 2
+            raw = raw[:, 0:1]
+        elif nf > 2:  # softmax weights over the fills, the first's logit fixed at 0
+            logits = torch.cat([torch.zeros_like(raw[:, :1]), raw[:, 1:]], dim=1)
+            base = (torch.softmax(logits, dim=1) * pair).sum(dim=1, keepdim=True)
             raw = raw[:, 0:1]
         depth = self._depth(raw, base, unit)
         if not all_outputs:

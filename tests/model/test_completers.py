@@ -308,9 +308,18 @@ def test_fill_depth_mean(plane_scene):
     np.testing.assert_array_equal(pair[0], nn)
     np.testing.assert_array_equal(pair[1], jb)
     np.testing.assert_array_equal(fill_depth("nearest|joint_bilateral", rgb, raw), both)
-    assert [fill_channels(n) for n in ("nearest", "nearest+telea", "nearest|telea")] == [1, 1, 2]
-    for bad in ("nearest|telea|colorization", "nearest|telea+colorization"):
-        with pytest.raises(ValueError):
+    names = ("nearest", "nearest+telea", "nearest|telea", "nearest|telea|joint_bilateral")
+    assert [fill_channels(n) for n in names] == [1, 1, 2, 3]
+    three = fill_stack("nearest|telea|joint_bilateral", rgb, raw)
+    assert three.shape == (3, *raw.shape)
+    np.testing.assert_array_equal(three[[0, 2]], pair)
+    np.testing.assert_array_equal(three[1], fill_depth("telea", rgb, raw))
+    for bad, why in [
+        ("nearest|telea+colorization", "unknown fill"),
+        ("nearest|telea|nearest", "distinct filling"),
+        ("nearest|telea|colorization|ip_basic|joint_bilateral", "2 to 4 completers"),
+    ]:
+        with pytest.raises(ValueError, match=why):
             check_fill(bad)
     assert ModelConfig(fill="nearest+joint_bilateral").fill == "nearest+joint_bilateral"
     with pytest.raises(ValueError, match="'bogus'"):

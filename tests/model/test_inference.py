@@ -279,21 +279,22 @@ def test_depth_resize_decides_what_the_network_sees_on_a_resized_frame(tmp_path,
     np.testing.assert_allclose(np.load(tmp_path / "out" / "a.npy"), want, atol=1e-5, rtol=0)
 
 
-def test_a_pair_of_fills_predicts_and_exports(tmp_path):
-    """A ``nearest|joint_bilateral`` network on a resized frame: zero head, the pair's mean;
-    the gate at +1, joint bilateral (both made at the frame's own resolution with
-    ``native_fill``); its ONNX graph takes the two fills as one (N, 2, H, W) input."""
-    from model.completers import fill_depth
+@pytest.mark.parametrize("fill", ["nearest|joint_bilateral", "nearest|telea|joint_bilateral"])
+def test_a_choice_of_fills_predicts_and_exports(tmp_path, fill):
+    """A pair or a choice of three fills on a resized frame: zero head, the fills' mean; the
+    first gate channel high (the pair's tanh gate at +1, the second fill's logit), the second
+    fill (made at the frame's own resolution with ``native_fill``); its ONNX graph takes the
+    fills as one (N, K, H, W) input and matches PyTorch."""
+    from model.completers import check_fill, fill_depth
 
-    cfg = ModelConfig(
-        width=0.25, fill="nearest|joint_bilateral", inputs=("rgb", "depth", "mask", "spread")
-    )
+    cfg = ModelConfig(width=0.25, fill=fill, inputs=("rgb", "depth", "mask", "spread"))
     net = DepthCompletionNet(cfg)
     rgb, _, raw = toy_view(np.random.default_rng(5), 128, 96)
-    for name, gate in (("nearest+joint_bilateral", 0.0), ("joint_bilateral", 50.0)):
+    mean, second = "+".join(check_fill(fill)), check_fill(fill)[1]
+    for name, gate in ((mean, 0.0), (second, 50.0)):
         with torch.no_grad():
             net.head.bias[1] = gate
-        path = tmp_path / f"pair{gate:g}.pt"
+        path = tmp_path / f"choice{gate:g}.pt"
         torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
         out = NetworkCompleter(path, "cpu", native_fill=True).complete(rgb, raw, None)
         np.testing.assert_allclose(out, fill_depth(name, rgb, raw), atol=1e-5, rtol=0)
@@ -304,7 +305,7 @@ def test_a_pair_of_fills_predicts_and_exports(tmp_path):
     from model.export import export_and_check
 
     torch.nn.init.normal_(net.head.weight, std=1e-3)
-    path = tmp_path / "pair_perturbed.pt"
+    path = tmp_path / "choice_perturbed.pt"
     torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
-    parity = export_and_check(path, tmp_path / "pair.onnx", 48, 64)
+    parity = export_and_check(path, tmp_path / "choice.onnx", 48, 64)
     assert parity["ok"]

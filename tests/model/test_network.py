@@ -282,6 +282,33 @@ def test_a_pair_of_fills_starts_at_their_mean_and_its_gate_reaches_either():
     with pytest.raises(ValueError, match="'spread' input go together"):
         ModelConfig(fill="nearest|joint_bilateral")
     with pytest.raises(ValueError, match="'spread' input go together"):
+        ModelConfig(fill="nearest|telea|joint_bilateral")
+    with pytest.raises(ValueError, match="'spread' input go together"):
         ModelConfig(inputs=PAIR["inputs"])
     with pytest.raises(ValueError, match="needs residual"):
         ModelConfig(residual=False, **PAIR)
+
+
+def test_a_choice_of_three_fills_starts_at_their_mean_and_its_softmax_reaches_each():
+    torch.manual_seed(0)
+    rgb, a, mask = _inputs(b=2)
+    b = torch.where(mask > 0, a, a + 0.2 * torch.rand_like(a))
+    c = torch.where(mask > 0, a, a - 0.1 * torch.rand_like(a))
+    fills = torch.cat([a, b, c], dim=1)
+    mean = fills.mean(dim=1, keepdim=True)
+    cfg = ModelConfig(width=0.25, fill="nearest|telea|joint_bilateral", inputs=PAIR["inputs"])
+    assert cfg.encoder_inputs() == ("rgb", "depth", "mask", "spread", "spread")
+    net = DepthCompletionNet(cfg).eval()
+    assert net.in_channels == 7 and net.head.out_channels == 3
+    with torch.no_grad():
+        x, _, unit = net.input_tensor(rgb, fills, mask)
+        torch.testing.assert_close(x[:, 5:7], (fills[:, 1:] - mean) / unit)  # spread per fill
+        assert x[:, 5:7][mask.expand(-1, 2, -1, -1) > 0].abs().max() < 1e-4  # 0 where measured
+        torch.testing.assert_close(net(rgb, fills, mask), mean, atol=1e-6, rtol=0)  # zero head
+        for logits, want in (((-50.0, -50.0), a), ((50.0, 0.0), b), ((0.0, 50.0), c)):
+            net.head.bias[1:] = torch.tensor(logits)
+            torch.testing.assert_close(net(rgb, fills, mask), want, atol=1e-6, rtol=0)
+        net.head.bias[0] = -1.0  # the correction adds on top of the chosen fill (-1 cm)
+        torch.testing.assert_close(net(rgb, fills, mask), c - 0.01, atol=1e-6, rtol=0)
+    with pytest.raises(ValueError, match=r"depth_fill must be \(B, 3, H, W\)"):
+        net(rgb, fills[:, :2], mask)

@@ -271,21 +271,23 @@ def test_a_run_that_did_not_learn_is_named_and_a_batchnorm_mix_gets_a_hint():
     assert mixing_hint(["real", "nyuv2"], "group") == [] and mixing_hint(["real"], "batch") == []
 
 
-def test_a_pair_of_fills_trains_its_gate_and_evaluates(toy_dataset, tmp_path):
-    """``nearest|joint_bilateral``: the samples carry both fills, the gate channel of the head
-    learns, the run's validation reports the pair's mean as its fill, evaluation runs."""
+@pytest.mark.parametrize("fill", ["nearest|joint_bilateral", "nearest|telea|joint_bilateral"])
+def test_a_choice_of_fills_trains_its_gate_and_evaluates(toy_dataset, tmp_path, fill):
+    """``nearest|joint_bilateral`` (a pair) and a choice of three: the samples carry every
+    fill, the gate channels of the head learn, the run's validation reports the fills' mean as
+    its fill, evaluation runs."""
     import dataclasses
 
     from model.checkpoint import load_network
 
-    pair = ModelConfig(
-        width=0.25, fill="nearest|joint_bilateral", inputs=("rgb", "depth", "mask", "spread")
-    )
+    pair = ModelConfig(width=0.25, fill=fill, inputs=("rgb", "depth", "mask", "spread"))
     cfg = dataclasses.replace(_cfg(10), model=pair)
     train(cfg, toy_dataset, tmp_path / "run", device="cpu")
     best = tmp_path / "run" / "checkpoints" / "last.pt"
     head = load_network(best, "cpu").head
-    assert head.out_channels == 2 and head.weight[1].abs().max() > 0  # the gate moved
+    k = fill.count("|") + 1
+    assert head.out_channels == k
+    assert all(head.weight[g].abs().max() > 0 for g in range(1, k))  # every gate moved
     res = evaluate(best, toy_dataset, tmp_path / "eval", split="val", device="cpu", figures=0)
     net_holes = res["methods"]["network"]["all"]["holes"]["pooled"]["MAE"]
     nearest = res["methods"]["nearest"]["all"]["holes"]["pooled"]["MAE"]
