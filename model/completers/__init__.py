@@ -91,17 +91,18 @@ def check_fill(name: str) -> tuple[str, ...]:
     ``a|b|...`` choice); a clear ``ValueError`` for an unknown part, ``none`` in a mean or
     choice, a part given twice, ``+`` and ``|`` mixed, or a choice of more than
     :data:`MAX_CHOICE`."""
-    pair = "|" in name
-    parts = tuple(name.split("|" if pair else "+"))
+    choice = "|" in name
+    parts = tuple(name.split("|" if choice else "+"))
     bad = [p for p in parts if p not in FILLS]
     if bad:
         raise ValueError(
             f"unknown fill {name!r} ({', '.join(map(repr, bad))}); known: {', '.join(FILLS)}, "
-            "filling ones joined by '+' (their mean), or two joined by '|' (a pair)"
+            "filling ones joined by '+' (their mean), "
+            f"or 2 to {MAX_CHOICE} joined by '|' (a choice)"
         )
     if len(parts) > 1 and ("none" in parts or len(set(parts)) != len(parts)):
         raise ValueError(f"fill {name!r}: a mean or choice needs distinct filling completers")
-    if pair and len(parts) > MAX_CHOICE:
+    if choice and len(parts) > MAX_CHOICE:
         raise ValueError(
             f"fill {name!r}: a choice ('|') has 2 to {MAX_CHOICE} completers, got {len(parts)}"
         )

@@ -98,16 +98,17 @@ class ModelConfig:
         if self.norm not in NORMS:
             raise ValueError(f"unknown norm {self.norm!r} (known: {NORMS})")
         check_fill(self.fill)
-        pair = fill_channels(self.fill) > 1
-        if pair != ("spread" in self.inputs):
+        choice = fill_channels(self.fill) > 1
+        if choice != ("spread" in self.inputs):
             raise ValueError(
-                f"fill {self.fill!r} with inputs {self.inputs}: a choice of fills ('a|b') and the "
-                "'spread' input go together (add 'spread' to inputs, or use one fill)"
+                f"fill {self.fill!r} with inputs {self.inputs}: a choice of fills ('a|b', "
+                "'a|b|c') and the 'spread' input go together (add 'spread' to inputs, or use "
+                "one fill)"
             )
-        if pair and not self.residual:
+        if choice and not self.residual:
             raise ValueError(
-                f"fill {self.fill!r}: a choice of fills needs residual (the gate "
-                "moves the residual base)"
+                f"fill {self.fill!r}: a choice of fills needs residual (its gate or "
+                "softmax moves the residual base)"
             )
         if len(self.decoder_channels) != 5:
             raise ValueError(

@@ -102,9 +102,9 @@ class DepthCompletionNet(nn.Module):
         cfg = self.cfg
         centre = None
         unit: torch.Tensor | float = cfg.depth_unit_m
-        pair = depth_fill
+        fills = depth_fill
         if depth_fill.shape[1] > 1:
-            depth_fill = pair.mean(dim=1, keepdim=True)
+            depth_fill = fills.mean(dim=1, keepdim=True)
         depth_in = depth_fill / unit
         if cfg.depth_centre:
             known = (depth_fill > 0).to(depth_fill.dtype)
@@ -115,10 +115,10 @@ class DepthCompletionNet(nn.Module):
             depth_in = (depth_fill - centre) / unit * known
         named = {"rgb": (rgb - self.rgb_mean) / self.rgb_std, "depth": depth_in, "mask": mask}
         if "spread" in cfg.inputs:
-            if pair.shape[1] == 2:
-                named["spread"] = (pair[:, 1:2] - pair[:, 0:1]) / (2 * unit)
+            if fills.shape[1] == 2:
+                named["spread"] = (fills[:, 1:2] - fills[:, 0:1]) / (2 * unit)
             else:
-                named["spread"] = (pair[:, 1:] - depth_fill) / unit
+                named["spread"] = (fills[:, 1:] - depth_fill) / unit
         return torch.cat([named[i] for i in cfg.inputs], dim=1), centre, unit
 
     def forward(
@@ -141,9 +141,9 @@ class DepthCompletionNet(nn.Module):
         cfg = self.cfg
         h, w = rgb.shape[2:]
         x, centre, unit = self.input_tensor(rgb, depth_fill, mask)
-        pair = depth_fill
+        fills = depth_fill
         if nf > 1:
-            depth_fill = pair.mean(dim=1, keepdim=True)
+            depth_fill = fills.mean(dim=1, keepdim=True)
         ph, pw = (-h) % self.stride, (-w) % self.stride
         fill = depth_fill
         if ph or pw:
@@ -163,11 +163,11 @@ class DepthCompletionNet(nn.Module):
         raw = self.head(y)[:, :, :h, :w]
         base = depth_fill if cfg.residual else centre
         if nf == 2:  # the gate moves the base from the mean toward either fill
-            base = base + torch.tanh(raw[:, 1:2]) * (pair[:, 1:2] - pair[:, 0:1]) / 2
+            base = base + torch.tanh(raw[:, 1:2]) * (fills[:, 1:2] - fills[:, 0:1]) / 2
             raw = raw[:, 0:1]
         elif nf > 2:  # softmax weights over the fills, the first's logit fixed at 0
             logits = torch.cat([torch.zeros_like(raw[:, :1]), raw[:, 1:]], dim=1)
-            base = (torch.softmax(logits, dim=1) * pair).sum(dim=1, keepdim=True)
+            base = (torch.softmax(logits, dim=1) * fills).sum(dim=1, keepdim=True)
             raw = raw[:, 0:1]
         depth = self._depth(raw, base, unit)
         if not all_outputs:
