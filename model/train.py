@@ -223,6 +223,7 @@ class Trainer:
             outp.depth.float(),
             [e.float() for e in outp.early],
             None if outp.rgb is None else outp.rgb.float(),
+            None if outp.base is None else outp.base.float(),
         )
         opt.zero_grad(set_to_none=True)
         self.scaler.scale(loss).backward()

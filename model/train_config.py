@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import torch
 
+from model.completers import fill_channels
 from model.data import (
     DataConfig,
 )
@@ -149,6 +150,12 @@ class TrainConfig:
                 "loss.w_rgb > 0 with it, or model.rgb_head: false"
                 if m.rgb_head
                 else "loss.w_rgb > 0 needs model.rgb_head: true (no RGB output)"
+            )
+        if w.w_base > 0 and not (m.residual and fill_channels(m.fill) > 1):
+            raise ValueError(
+                "loss.w_base > 0 trains the choice between fills on its own: it needs "
+                f"model.residual: true and a choice of fills (model.fill a|b...), got "
+                f"residual {m.residual}, fill {m.fill!r}"
             )
         if self.threads < 0:
             raise ValueError(f"threads must be >= 0, got {self.threads}")

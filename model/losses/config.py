@@ -58,6 +58,13 @@ class LossConfig:
     """Weight of the auxiliary RGB reconstruction term: L1 of predicted against input RGB at
     pixels with depth ground truth."""
 
+    w_base: float = 0.0
+    """Weight of the base term: the prediction term (same criterion, hole share and part
+    weight) of the base the residual is added to, before the correction, for a choice of
+    fills (``model.fill`` ``a|b...``): their gated or softmax mix on its own. It teaches the
+    choice to pick the fill nearest the truth by itself, not only in combination with the
+    correction (needs a residual network with a choice of fills)."""
+
     hole_share: float | None = 0.5
     """Share in [0, 1] of the prediction term carried by the holes (``batch["mask"] == 0``
     with ground truth); the valid-input pixels carry the rest: ``s * mean_holes + (1 - s) *
@@ -110,11 +117,13 @@ class LossConfig:
             raise ValueError("LossConfig: all term weights are 0, the loss would be constant")
 
     def weights(self) -> dict[str, float]:
-        """The weight of each term by name (``pred``, ``grad``, ``smooth``, ``early``, ``rgb``)."""
+        """The weight of each term by name (``pred``, ``grad``, ``smooth``, ``early``, ``rgb``,
+        ``base``)."""
         return {
             "pred": self.w_pred,
             "grad": self.w_grad,
             "smooth": self.w_smooth,
             "early": self.w_early,
             "rgb": self.w_rgb,
+            "base": self.w_base,
         }

@@ -133,6 +133,7 @@ def completion_loss(
     depth: torch.Tensor,
     early: Sequence[torch.Tensor] = (),
     rgb: torch.Tensor | None = None,
+    base: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The configured loss: the weighted total and the unweighted terms by name.
 
@@ -143,12 +144,13 @@ def completion_loss(
     ``cfg.w_rgb > 0``); ``"domain_id"`` (B,) int, optional (``cfg.per_domain``).
     ``depth`` (B, 1, H, W) metres: the prediction. ``early``: coarse
     depth predictions (see :func:`early_feedback_loss`), needed when ``cfg.w_early > 0``.
-    ``rgb`` (B, 3, H, W): the predicted RGB, needed when ``cfg.w_rgb > 0``. Outputs of terms
-    of weight 0 are not used.
+    ``rgb`` (B, 3, H, W): the predicted RGB, needed when ``cfg.w_rgb > 0``. ``base`` (B, 1, H, W)
+    metres: the residual's base before the correction (:class:`model.network.net.NetOutput`),
+    needed when ``cfg.w_base > 0``. Outputs of terms of weight 0 are not used.
 
-    The terms (keys ``pred``, ``grad``, ``smooth``, ``early``, ``rgb``; only those with weight
-    > 0) are scalar tensors still attached to the graph. Zero, with a gradient path, when no
-    pixel of the batch has ground truth.
+    The terms (keys ``pred``, ``grad``, ``smooth``, ``early``, ``rgb``, ``base``; only those
+    with weight > 0) are scalar tensors still attached to the graph. Zero, with a gradient
+    path, when no pixel of the batch has ground truth.
 
     >>> gt = torch.tensor([[[[2.0, 4.0]]]])
     >>> batch = {"depth_gt": gt, "mask": torch.ones_like(gt)}
@@ -172,6 +174,13 @@ def completion_loss(
             )
         if "rgb" not in batch:
             raise ValueError("completion_loss: w_rgb > 0 but batch has no 'rgb'")
+    if cfg.w_base > 0:
+        if base is None:
+            raise ValueError(
+                "completion_loss: w_base > 0 but no base was given (pass base=...; a residual "
+                "network with a choice of fills has one)"
+            )
+        check_tensor("base", base, 1, tuple(gt.shape[2:]))
     if (cfg.hole_share is not None or cfg.hole_weight != 1.0) and "mask" not in batch:
         raise ValueError("completion_loss: hole_share or hole_weight needs batch['mask']")
     if cfg.part_weight != 1.0 and "parts" not in batch:
@@ -191,6 +200,11 @@ def completion_loss(
     if cfg.w_rgb > 0:
         assert rgb is not None
         terms["rgb"] = rgb_loss(rgb, batch["rgb"].to(rgb.dtype), gt)
+    if cfg.w_base > 0:
+        assert base is not None
+        terms["base"] = prediction_loss(
+            cfg, base, gt, batch.get("mask"), batch.get("parts"), batch.get("domain_id")
+        )
     weights = cfg.weights()
     total = sum((weights[k] * v for k, v in terms.items()), start=depth.new_zeros(()))
     return total, terms

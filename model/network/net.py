@@ -21,12 +21,15 @@ class NetOutput:
 
     ``depth`` (B, 1, H, W) metres; ``early``: depth at strides 16, 8, 4, 2, each (B, 1,
     ceil(H/s), ceil(W/s)) metres (empty without early feedback); ``rgb`` (B, 3, H, W) in
-    [0, 1] or None.
+    [0, 1] or None; ``base`` (B, 1, H, W) metres: what a residual network adds its correction
+    to (its fill, a pair's gated or a choice's softmax mix of the fills), None without a
+    residual.
     """
 
     depth: torch.Tensor
     early: list[torch.Tensor] = field(default_factory=list)
     rgb: torch.Tensor | None = None
+    base: torch.Tensor | None = None
 
 
 def _zero_head(cin: int, cout: int) -> nn.Conv2d:
@@ -175,7 +178,7 @@ class DepthCompletionNet(nn.Module):
         rgb_out = None
         if self.rgb_head is not None:
             rgb_out = torch.sigmoid(self.rgb_head(y)[:, :, :h, :w])
-        return NetOutput(depth, early, rgb_out)
+        return NetOutput(depth, early, rgb_out, base if cfg.residual else None)
 
 
 def batch_to_group_norm(module: nn.Module) -> nn.Module:

@@ -371,7 +371,7 @@ def test_unknown_criterion_lists_known():
 
 
 @pytest.mark.parametrize(
-    "field", ["w_pred", "w_grad", "w_smooth", "w_early", "w_rgb", "hole_weight"]
+    "field", ["w_pred", "w_grad", "w_smooth", "w_early", "w_rgb", "w_base", "hole_weight"]
 )
 def test_negative_weights_refused(field):
     with pytest.raises(ValueError, match=field):
@@ -396,6 +396,30 @@ def test_missing_early_and_rgb_outputs():
         completion_loss(LossConfig(w_early=1.0), batch, gt)
     with pytest.raises(ValueError, match="w_rgb > 0 but no RGB prediction"):
         completion_loss(LossConfig(w_rgb=1.0), batch, gt)
+    with pytest.raises(ValueError, match="w_base > 0 but no base"):
+        completion_loss(LossConfig(w_base=1.0), batch, gt)
+    with pytest.raises(ValueError, match=r"base: expected shape \(B, 1, 4, 4\)"):
+        completion_loss(LossConfig(w_base=1.0), batch, gt, base=torch.ones(1, 1, 4, 5))
+
+
+def test_base_term_is_the_prediction_term_of_the_base_and_trains_only_it():
+    g = torch.Generator().manual_seed(0)
+    gt = 0.5 + torch.rand(2, 1, 6, 8, generator=g)
+    mask = (torch.rand(2, 1, 6, 8, generator=g) > 0.4).float()
+    parts = (torch.rand(2, 1, 6, 8, generator=g) > 0.5).float()
+    batch = {"depth_gt": gt, "mask": mask, "parts": parts}
+    depth = (gt + 0.01 * torch.randn(2, 1, 6, 8, generator=g)).requires_grad_(True)
+    base = (gt + 0.05 * torch.randn(2, 1, 6, 8, generator=g)).requires_grad_(True)
+    cfg = LossConfig(criterion="huber", huber_delta_m=0.002, hole_share=0.8, part_weight=2.5)
+    with_base = dataclasses.replace(cfg, w_base=0.5)
+    total, terms = completion_loss(with_base, batch, depth, base=base)
+    alone, _ = completion_loss(cfg, batch, base.detach())  # the base scored as a prediction
+    torch.testing.assert_close(terms["base"], alone)
+    torch.testing.assert_close(total, terms["pred"] + 0.5 * terms["base"])
+    terms["base"].backward()
+    assert depth.grad is None and base.grad.abs().sum() > 0
+    plain, plain_terms = completion_loss(cfg, batch, depth, base=base)  # weight 0: unused
+    assert "base" not in plain_terms and plain.item() == plain_terms["pred"].item()
 
 
 def test_shapes_checked():

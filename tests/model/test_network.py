@@ -75,6 +75,7 @@ def test_direct_prediction_starts_at_the_initial_depth_and_can_learn_holes():
     out = net(rgb, fill * mask, mask)
     mean = (fill * mask).sum(dim=(2, 3), keepdim=True) / mask.sum(dim=(2, 3), keepdim=True)
     torch.testing.assert_close(out, mean.expand_as(out))
+    assert net(rgb, fill * mask, mask, all_outputs=True).base is None  # nothing to add to
     # residual over a raw input: holes (0) still get a gradient
     net = DepthCompletionNet(ModelConfig(fill="none"))
     out = net(rgb, fill * mask, mask)
@@ -310,5 +311,8 @@ def test_a_choice_of_three_fills_starts_at_their_mean_and_its_softmax_reaches_ea
             torch.testing.assert_close(net(rgb, fills, mask), want, atol=1e-6, rtol=0)
         net.head.bias[0] = -1.0  # the correction adds on top of the chosen fill (-1 cm)
         torch.testing.assert_close(net(rgb, fills, mask), c - 0.01, atol=1e-6, rtol=0)
+        out = net(rgb, fills, mask, all_outputs=True)  # the base: the choice, no correction
+        torch.testing.assert_close(out.base, c, atol=1e-6, rtol=0)
+        torch.testing.assert_close(out.depth, c - 0.01, atol=1e-6, rtol=0)
     with pytest.raises(ValueError, match=r"depth_fill must be \(B, 3, H, W\)"):
         net(rgb, fills[:, :2], mask)

@@ -271,18 +271,34 @@ def test_a_run_that_did_not_learn_is_named_and_a_batchnorm_mix_gets_a_hint():
     assert mixing_hint(["real", "nyuv2"], "group") == [] and mixing_hint(["real"], "batch") == []
 
 
-@pytest.mark.parametrize("fill", ["nearest|joint_bilateral", "nearest|telea|joint_bilateral"])
-def test_a_choice_of_fills_trains_its_gate_and_evaluates(toy_dataset, tmp_path, fill):
-    """``nearest|joint_bilateral`` (a pair) and a choice of three: the samples carry every
-    fill, the gate channels of the head learn, the run's validation reports the fills' mean as
-    its fill, evaluation runs."""
+@pytest.mark.parametrize(
+    ("fill", "w_base"),
+    [
+        ("nearest|joint_bilateral", 0.0),
+        ("nearest|telea|joint_bilateral", 0.0),
+        ("nearest|telea|joint_bilateral", 0.5),
+    ],
+)
+def test_a_choice_of_fills_trains_its_gate_and_evaluates(toy_dataset, tmp_path, fill, w_base):
+    """``nearest|joint_bilateral`` (a pair) and a choice of three, the latter also with the
+    base term: the samples carry every fill, the gate channels of the head learn, the run's
+    validation reports the fills' mean as its fill, evaluation runs."""
     import dataclasses
 
     from model.checkpoint import load_network
+    from model.losses import LossConfig
 
     pair = ModelConfig(width=0.25, fill=fill, inputs=("rgb", "depth", "mask", "spread"))
-    cfg = dataclasses.replace(_cfg(10), model=pair)
+    cfg = dataclasses.replace(_cfg(10), model=pair, loss=LossConfig(w_base=w_base))
     train(cfg, toy_dataset, tmp_path / "run", device="cpu")
+    logged = read_log(tmp_path / "run")
+    assert all(("loss_base" in r) == (w_base > 0) for r in logged)
+    if w_base:  # the total is the prediction term plus the weighted base term
+        r = logged[-1]
+        assert r["loss"] == pytest.approx(r["loss_pred"] + w_base * r["loss_base"], rel=1e-5)
+    if w_base:
+        with pytest.raises(ValueError, match=r"w_base > 0 .* a choice of fills"):
+            dataclasses.replace(cfg, model=ModelConfig(width=0.25))
     best = tmp_path / "run" / "checkpoints" / "last.pt"
     head = load_network(best, "cpu").head
     k = fill.count("|") + 1
