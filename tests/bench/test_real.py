@@ -12,6 +12,8 @@ from model.network import DepthCompletionNet, ModelConfig
 from realdata.config import to_dict
 from realdata.toy import make_toy_dataset
 
+PAIR_INPUTS = ("rgb", "depth", "mask", "spread")
+
 
 def _tiny_checkpoint(path, train_width):
     torch.manual_seed(0)
@@ -73,3 +75,40 @@ def test_fill_means_bench_scores_each_fill_and_the_means_match_them(tmp_path):
     nn, jb = mae["nearest"], mae["joint_bilateral"]
     assert mae["nearest+joint_bilateral"] <= 0.5 * (nn + jb) + 1e-6
     assert "Rows at or below the best single fill" in (out / "real_fill_means.md").read_text()
+
+
+def test_base_bench_splits_a_choice_into_its_base_and_correction(tmp_path):
+    import pytest
+
+    from bench import real_base
+
+    sets = tmp_path / "sets"
+    make_toy_dataset(sets / "transfer", scenes=2, views=1, w=64, h=48)
+    torch.manual_seed(0)
+    cfg = ModelConfig(width=0.25, fill="nearest|telea|joint_bilateral", inputs=PAIR_INPUTS)
+    net = DepthCompletionNet(cfg)
+    with torch.no_grad():
+        net.head.bias[0] = 2.0  # a correction of +2 cm everywhere
+        net.head.bias[1] = 40.0  # the choice: telea
+    ckpt = tmp_path / "choice.pt"
+    torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, ckpt)
+    out = tmp_path / "out"
+    assert real_base.main(["--sets", str(sets), "--checkpoint", str(ckpt), "--out", str(out)]) == 0
+    rows = json.loads((out / "real_base.json").read_text())["rows"]
+    mae = {r["method"]: r["mae_mm"] for r in rows}
+    fills = ["scaled_nearest", "scaled_telea", "scaled_joint_bilateral"]
+    assert set(mae) == {"network", "base", *fills, "scaled_mean", "scaled_oracle"}
+    assert mae["scaled_telea"] != pytest.approx(mae["scaled_nearest"], rel=1e-2)
+    assert mae["base"] == pytest.approx(mae["scaled_telea"], rel=1e-3)  # it chose telea
+    assert mae["network"] != pytest.approx(mae["base"], rel=1e-3)  # the correction counts
+    assert mae["scaled_oracle"] <= min(mae[f] for f in fills)
+    assert "`base`: the network with its correction zeroed" in (out / "real_base.md").read_text()
+    torch.save(
+        {
+            "model": DepthCompletionNet(ModelConfig(width=0.25)).state_dict(),
+            "model_config": to_dict(ModelConfig(width=0.25)),
+        },
+        tmp_path / "one.pt",
+    )
+    with pytest.raises(ValueError, match=r"one\.pt: needs a residual network with a choice"):
+        real_base.main(["--sets", str(sets), "--checkpoint", str(tmp_path / "one.pt")])
