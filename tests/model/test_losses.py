@@ -269,10 +269,11 @@ def test_total_is_weighted_sum_of_named_terms():
     depth = 1 + torch.rand(2, 1, 6, 5, generator=g, dtype=torch.float64)
     rgb = torch.rand(2, 3, 6, 5, generator=g, dtype=torch.float64)
     batch = {"depth_gt": gt, "mask": torch.ones_like(gt), "rgb": rgb}
-    cfg = LossConfig(w_pred=1.0, w_grad=0.5, w_smooth=2.0, w_early=0.25, w_rgb=0.1)
+    cfg = LossConfig(w_pred=1.0, w_grad=0.5, w_smooth=2.0, w_early=0.25, w_rgb=0.1, w_base=0.3)
     early = [torch.ones(2, 1, 3, 3, dtype=torch.float64)]
-    total, terms = completion_loss(cfg, batch, depth, early, torch.zeros_like(rgb))
-    assert list(terms) == ["pred", "grad", "smooth", "early", "rgb"]
+    base = 1 + torch.rand(2, 1, 6, 5, generator=g, dtype=torch.float64)
+    total, terms = completion_loss(cfg, batch, depth, early, torch.zeros_like(rgb), base)
+    assert list(terms) == ["pred", "grad", "smooth", "early", "rgb", "base"]
     want = sum(w * float(terms[k]) for k, w in cfg.weights().items())
     assert float(total) == pytest.approx(want)
     _, terms = completion_loss(LossConfig(w_pred=0.0, w_grad=1.0), batch, depth)
