@@ -293,10 +293,9 @@ def test_a_choice_of_fills_trains_its_gate_and_evaluates(toy_dataset, tmp_path, 
     train(cfg, toy_dataset, tmp_path / "run", device="cpu")
     logged = read_log(tmp_path / "run")
     assert all(("loss_base" in r) == (w_base > 0) for r in logged)
-    if w_base:  # the total is the prediction term plus the weighted base term
+    if w_base:  # the total is pred + w * base; a single fill refuses the term
         r = logged[-1]
         assert r["loss"] == pytest.approx(r["loss_pred"] + w_base * r["loss_base"], rel=1e-5)
-    if w_base:
         with pytest.raises(ValueError, match=r"w_base > 0 .* a choice of fills"):
             dataclasses.replace(cfg, model=ModelConfig(width=0.25))
     best = tmp_path / "run" / "checkpoints" / "last.pt"
