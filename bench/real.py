@@ -149,6 +149,14 @@ def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[d
     return rows, meta
 
 
+def write_results(out: Path, stem: str, body: dict, text: str) -> None:
+    """``out/<stem>.json`` (``body``) and ``out/<stem>.md`` (``text``), and the text printed."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{stem}.json").write_text(json.dumps(body, indent=1))
+    (out / f"{stem}.md").write_text(text)
+    print(text)
+
+
 def pooled(rows: list[dict]) -> dict[tuple[str, str], float]:
     """(sensor, method) -> MAE in mm pooled over the scored pixels of its frames."""
     acc: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0])

@@ -16,8 +16,6 @@ fill. Writes ``real_fill_means.json`` (rows ``{"set", "sensor", "method", "mae_m
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -26,8 +24,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.machine import cpu_model  # noqa: E402
-from bench.real import scored_frames  # noqa: E402
+from bench.machine import run_meta  # noqa: E402
+from bench.real import scored_frames, write_results  # noqa: E402
 from model.completers import fill_depth  # noqa: E402
 
 SINGLE = ("nearest", "joint_bilateral", "colorization", "telea")
@@ -93,17 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     if not rows:
         print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
         return 2
-    meta = {
-        "command": "python bench/real_fill_means.py " + " ".join(argv or sys.argv[1:]),
-        "cpu": cpu_model(),
-        "cores": os.cpu_count(),
-    }
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "real_fill_means.json").write_text(
-        json.dumps({"meta": meta, "rows": rows}, indent=1)
-    )
-    (args.out / "real_fill_means.md").write_text(markdown(rows, meta))
-    print((args.out / "real_fill_means.md").read_text())
+    meta = run_meta("bench/real_fill_means.py", argv)
+    body = {"meta": meta, "rows": rows}
+    write_results(args.out, "real_fill_means", body, markdown(rows, meta))
     return 0
 
 

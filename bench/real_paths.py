@@ -17,8 +17,6 @@ how many checkpoints each path is the lowest).
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -28,8 +26,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.machine import cpu_model  # noqa: E402
-from bench.real import NETWORK_PATHS, scored_frames  # noqa: E402
+from bench.machine import run_meta  # noqa: E402
+from bench.real import NETWORK_PATHS, scored_frames, write_results  # noqa: E402
 from model.inference import NetworkCompleter  # noqa: E402
 
 
@@ -97,16 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     if not rows:
         print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
         return 2
-    meta = {
-        "command": "python bench/real_paths.py " + " ".join(argv or sys.argv[1:]),
-        "cpu": cpu_model(),
-        "cores": os.cpu_count(),
-        "torch": torch.__version__,
-    }
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "real_paths.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
-    (args.out / "real_paths.md").write_text(markdown(rows, meta))
-    print((args.out / "real_paths.md").read_text())
+    meta = run_meta("bench/real_paths.py", argv)
+    write_results(args.out, "real_paths", {"meta": meta, "rows": rows}, markdown(rows, meta))
     return 0
 
 

@@ -103,6 +103,24 @@ def test_base_bench_splits_a_choice_into_its_base_and_correction(tmp_path):
     assert mae["network"] != pytest.approx(mae["base"], rel=1e-3)  # the correction counts
     assert mae["scaled_oracle"] <= min(mae[f] for f in fills)
     assert "`base`: the network with its correction zeroed" in (out / "real_base.md").read_text()
+    # the distance bins split the same pixels: their counts and pooled errors add up
+    body = json.loads((out / "real_base.json").read_text())
+    for r in rows:
+        parts = [
+            b
+            for b in body["by_distance"]
+            if (b["sensor"], b["method"]) == (r["sensor"], r["method"])
+        ]
+        assert len(parts) >= 2  # holes of a toy frame reach past 2 px at half the size
+        assert sum(b["pixels"] for b in parts) == r["pixels"]
+        pooled = sum(b["mae_mm"] * b["pixels"] for b in parts) / r["pixels"]
+        assert pooled == pytest.approx(r["mae_mm"], rel=1e-6)
+    # each scored pixel has one closest fill: the shares of the three fills add up to its count
+    closest = sum(
+        b["oracle_share"] * b["pixels"] for b in body["by_distance"] if b["method"] in fills
+    )
+    assert closest == pytest.approx(rows[0]["pixels"], rel=1e-6)
+    assert "## By distance to the nearest measured pixel" in (out / "real_base.md").read_text()
     torch.save(
         {
             "model": DepthCompletionNet(ModelConfig(width=0.25)).state_dict(),
@@ -112,3 +130,52 @@ def test_base_bench_splits_a_choice_into_its_base_and_correction(tmp_path):
     )
     with pytest.raises(ValueError, match=r"one\.pt: needs a residual network with a choice"):
         real_base.main(["--sets", str(sets), "--checkpoint", str(tmp_path / "one.pt")])
+
+
+def _with_sensor(root, models):
+    """Give the frames of toy dataset ``root`` a sensor model, scene by scene (``models[i]``
+    for scene i), as real importers write it."""
+    for scene_dir in sorted((root / "scenes").iterdir()):
+        i = int(scene_dir.name.split("_")[-1])
+        for cam in scene_dir.glob("*/camera.json"):
+            body = json.loads(cam.read_text())
+            body["sensor"] = {"model": models[i]}
+            cam.write_text(json.dumps(body))
+
+
+def test_loso_bench_scores_each_sensor_by_its_own_checkpoint_only(tmp_path, capsys):
+    import pytest
+
+    from bench import real_loso
+
+    sets = tmp_path / "sets"
+    make_toy_dataset(sets / "transfer", scenes=2, views=1, w=64, h=48)
+    _with_sensor(sets / "transfer", ["A", "B"])
+    for name, model in [("a", "A"), ("b", "B")]:
+        make_toy_dataset(sets / "imported" / name, scenes=1, views=1, w=64, h=48)
+        _with_sensor(sets / "imported" / name, [model])
+    ckpt = _tiny_checkpoint(tmp_path / "net.pt", train_width=32)
+    out = tmp_path / "out"
+    argv = ["--sets", str(sets), "--checkpoints", f"a={ckpt}", "--out", str(out)]
+    assert real_loso.main(argv) == 0
+    assert "B: no checkpoint holds it out; left out" in capsys.readouterr().err
+    rows = json.loads((out / "real_loso.json").read_text())["rows"]
+    assert {(r["sensor"], r["held_out"]) for r in rows} == {("A", "a")}  # B left out
+    assert {r["method"] for r in rows} == {*real.CLASSICAL, real.NETWORK}
+    # the same frame and checkpoint as bench/real.py's network on sensor A
+    full = tmp_path / "full"
+    assert real.main(["--sets", str(sets), "--checkpoint", str(ckpt), "--out", str(full)]) == 0
+    ref = [
+        r
+        for r in json.loads((full / "real.json").read_text())
+        if r["method"] == real.NETWORK and r["sensor"] == "A"
+    ]
+    mine = next(r for r in rows if r["method"] == real.NETWORK)
+    np.testing.assert_allclose(mine["mae_mm"], next(iter(real.pooled(ref).values())), rtol=1e-4)
+    best = min(r["mae_mm"] for r in rows if r["method"] in real.CLASSICAL)
+    md = (out / "real_loso.md").read_text()
+    assert f"| {mine['mae_mm'] / best:.3f} |" in md and "of 1 rows" in md
+    with pytest.raises(FileNotFoundError, match=r"imported/c: no frames\.jsonl"):
+        real_loso.main(["--sets", str(sets), "--checkpoints", f"c={ckpt}"])
+    with pytest.raises(ValueError, match="expected NAME=CHECKPOINT"):
+        real_loso.main(["--sets", str(sets), "--checkpoints", str(ckpt)])

@@ -1,0 +1,152 @@
+"""Leave one sensor out: each real sensor scored by a network whose training never saw it.
+
+    .venv/bin/python bench/real_loso.py --sets DATA/real \
+        --checkpoints sevenscenes=A.pt d435=B.pt ... [--out docs/experiments/real_loso]
+
+Each ``NAME=CHECKPOINT`` names a dataset of ``bench/real_set.py``'s ``imported/`` folder and
+the checkpoint of the run whose real training frames left that dataset out
+(``docs/experiments/real_loso.sh`` makes them: every other sensor's frames, by hole
+transfer). The frames of the scored sets (``bench/real.py``'s, hole transfer and 7-Scenes
+fused truth) whose depth comes from NAME's sensor are completed by that checkpoint as
+``bench/real.py``'s ``network`` (``model predict``'s default path) and by every classical
+completer at the frame's own resolution; holes MAE in mm pooled per set and sensor as in
+``bench/real.py``. A sensor without a checkpoint is left out, and said so. Writes
+``real_loso.json`` (rows ``{"set", "sensor", "held_out", "checkpoint", "method", "mae_mm",
+"pixels"}``) and ``real_loso.md`` (per row the best classical, the network and their ratio).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.machine import run_meta  # noqa: E402
+from bench.real import CLASSICAL, NETWORK, scored_frames, sensor_of, write_results  # noqa: E402
+from model.completers import get_completer  # noqa: E402
+from model.inference import NetworkCompleter  # noqa: E402
+from realdata.frames import iter_frames, report_broken_frame  # noqa: E402
+
+
+def parse_checkpoints(items: list[str]) -> dict[str, Path]:
+    """``["d435=B.pt", ...]`` -> ``{"d435": Path("B.pt")}``; a malformed or repeated name raises."""
+    out: dict[str, Path] = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"--checkpoints {item!r}: expected NAME=CHECKPOINT")
+        if name in out:
+            raise ValueError(f"--checkpoints: {name!r} given twice")
+        out[name] = Path(path)
+    return out
+
+
+def held_out_sensors(imported: Path, names: list[str]) -> dict[str, str]:
+    """Sensor (``bench/real.py``'s :func:`sensor_of`) -> dataset name, for each of ``names``
+    in ``imported``; a dataset not there, or two of them of one sensor, raises naming it."""
+    out: dict[str, str] = {}
+    for name in names:
+        root = imported / name
+        if not (root / "frames.jsonl").is_file():
+            raise FileNotFoundError(f"{root}: no frames.jsonl (run bench/real_set.py first)")
+        first = next(iter_frames(root, on_error=report_broken_frame), None)
+        if first is None:
+            raise ValueError(f"{root}: no readable frame to say its sensor")
+        sensor = sensor_of(first, name)
+        if sensor in out:
+            raise ValueError(f"{root}: sensor {sensor!r} is also {out[sensor]!r}'s")
+        out[sensor] = name
+    return out
+
+
+def run(sets: Path, checkpoints: dict[str, Path], device: str) -> list[dict]:
+    """One row per (set, sensor, method) of the sensors with a checkpoint: pooled MAE."""
+    by_sensor = held_out_sensors(sets / "imported", list(checkpoints))
+    completers = {m: get_completer(m) for m in CLASSICAL}
+    nets = {name: NetworkCompleter(c, device, keep_valid=True) for name, c in checkpoints.items()}
+    acc: dict[tuple, list[float]] = defaultdict(lambda: [0.0, 0])
+    left_out: set[str] = set()
+    for set_name, f, mask, sensor in scored_frames(sets):
+        held = by_sensor.get(sensor)
+        if held is None:
+            left_out.add(sensor)
+            continue
+        gt = f.depth_gt[mask]
+        for method, c in [*completers.items(), (NETWORK, nets[held])]:
+            err = np.abs(c.complete(f.rgb, f.depth_raw, f.camera)[mask] - gt)
+            a = acc[(set_name, sensor, held, method)]
+            a[0] += float(err.sum())
+            a[1] += int(err.size)
+        print(f"{set_name}/{f.record.id}: done ({held} held out)", file=sys.stderr, flush=True)
+    for sensor in sorted(left_out):
+        print(f"{sensor}: no checkpoint holds it out; left out", file=sys.stderr)
+    return [
+        {
+            "set": s,
+            "sensor": n,
+            "held_out": h,
+            "checkpoint": str(checkpoints[h]),
+            "method": m,
+            "mae_mm": t / k * 1000,
+            "pixels": k,
+        }
+        for (s, n, h, m), (t, k) in acc.items()
+    ]
+
+
+def markdown(rows: list[dict], meta: dict) -> str:
+    mae = {(r["set"], r["sensor"], r["method"]): r["mae_mm"] for r in rows}
+    held = {(r["set"], r["sensor"]): r["held_out"] for r in rows}
+    lines = [
+        "# Leave one sensor out: each real sensor scored by the run that never saw it",
+        "",
+        f"`{meta['command']}`",
+        "",
+        f"{meta['cpu']}, {meta['cores']} cores, torch {meta['torch']}. Holes MAE in mm, pooled "
+        "per sensor (as `bench/real.py`); `*`: the network at or below the best classical.",
+        "",
+        "| set | sensor | held out | best classical | network | network / best |",
+        "|---|---|---|---:|---:|---:|",
+    ]
+    wins = 0
+    keys = sorted(held)
+    for s, n in keys:
+        classical = {m: mae[(s, n, m)] for m in CLASSICAL if (s, n, m) in mae}
+        best = min(classical, key=classical.get)
+        net = mae[(s, n, NETWORK)]
+        win = net <= classical[best]
+        wins += win
+        lines.append(
+            f"| {s} | {n} | {held[(s, n)]} | {classical[best]:.2f} ({best}) | "
+            f"{net:.2f}{'*' if win else ''} | {net / classical[best]:.3f} |"
+        )
+    lines += ["", f"Network at or below the best classical on {wins} of {len(keys)} rows."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sets", type=Path, required=True, help="bench/real_set.py's --out")
+    ap.add_argument("--checkpoints", nargs="+", required=True, metavar="NAME=CHECKPOINT")
+    ap.add_argument("--out", type=Path, default=Path("docs/experiments/real_loso"))
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    rows = run(args.sets, parse_checkpoints(args.checkpoints), args.device)
+    if not rows:
+        print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
+        return 2
+    meta = run_meta("bench/real_loso.py", argv)
+    write_results(args.out, "real_loso", {"meta": meta, "rows": rows}, markdown(rows, meta))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

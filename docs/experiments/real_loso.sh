@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Leave one sensor out (docs/experiments.md, "On real sensors: leave one sensor out"): for each
+# of the 9 real sensors of bench/real_set.py, fine-tune the choice of three (runs/choice3, from
+# docs/experiments/pile_choice3_transfer_holes.yaml) on the pile and on the real frames of the
+# 8 other sensors (docs/experiments/finetune_choice3_loso.yaml), then score each run by hole
+# transfer on the one sensor it never saw (bench/real_loso.py). Every step is skipped or resumed
+# when its output is there, so a killed run goes on where it stopped.
+#   REAL=runs/real PILE=runs/pile60 OUT=runs/loso docs/experiments/real_loso.sh
+set -euo pipefail
+REAL=${REAL:-runs/real}
+OUT=${OUT:-runs/loso}
+PILE=${PILE:-runs/pile60}
+RESULTS=${RESULTS:-docs/experiments/real_loso}
+BIN=.venv/bin
+SENSORS=(sevenscenes d435 sun tum nyu redwood d415 kinect_v2 arkit)
+for held in "${SENSORS[@]}"; do
+  others=()
+  for s in "${SENSORS[@]}"; do [ "$s" = "$held" ] || others+=("$s"); done
+  "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "${others[@]}" \
+    --out "$OUT/sets/$held"
+  sources="data.sources=[{path: $PILE, domain: synthetic, redegrade: true},"
+  sources+=" {path: $OUT/sets/$held, domain: real, weight: 0.5, val_weight: 0.0, transfer_holes: 1.0}]"
+  if [ ! -f "$OUT/$held/checkpoints/best.pt" ] || [ ! -f "$OUT/$held/done" ]; then
+    "$BIN/model" train --config docs/experiments/finetune_choice3_loso.yaml --out "$OUT/$held" \
+      --device cpu --set tensorboard=false "$sources"
+    touch "$OUT/$held/done"
+  fi
+done
+args=()
+for held in "${SENSORS[@]}"; do args+=("$held=$OUT/$held/checkpoints/best.pt"); done
+"$BIN/python" bench/real_loso.py --sets "$REAL" --checkpoints "${args[@]}" --out "$RESULTS"
