@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import torch
 
 from bench import real, real_paths
@@ -179,3 +180,27 @@ def test_loso_bench_scores_each_sensor_by_its_own_checkpoint_only(tmp_path, caps
         real_loso.main(["--sets", str(sets), "--checkpoints", f"c={ckpt}"])
     with pytest.raises(ValueError, match="expected NAME=CHECKPOINT"):
         real_loso.main(["--sets", str(sets), "--checkpoints", str(ckpt)])
+
+
+def test_fill_distance_bins_every_hole_pixel_and_enlarging_makes_far_holes(tmp_path):
+    from bench import fill_distance
+
+    data = make_toy_dataset(tmp_path / "toy", scenes=2, views=2, w=64, h=48)
+    out = {}
+    for k in (1, 4):
+        o = tmp_path / f"x{k}"
+        argv = ["--data", str(data), "--enlarge", str(k), "--out", str(o)]
+        assert fill_distance.main(argv) == 0
+        out[k] = json.loads((o / "fill_distance.json").read_text())["rows"]
+        for lab in {r["distance_px"] for r in out[k]}:
+            shares = [r["closest_share"] for r in out[k] if r["distance_px"] == lab]
+            assert len(shares) == len(fill_distance.METHODS)
+            assert sum(shares) == pytest.approx(1.0)  # one closest fill a pixel
+        assert "| distance (px) | pixels |" in (o / "fill_distance.md").read_text()
+    # the val frames' own holes are all in the enlarged set, and the enlarged reach farther
+    pixels = {k: {r["distance_px"]: r["pixels"] for r in rows} for k, rows in out.items()}
+    assert sum(pixels[4].values()) > sum(pixels[1].values())
+    far = [lab for lab in pixels[4] if lab not in ("0-2", "2-5")]
+    assert sum(pixels[4][lab] for lab in far) > sum(pixels[1].get(lab, 0) for lab in far)
+    with pytest.raises(ValueError, match="--enlarge must be at least 1"):
+        fill_distance.main(["--data", str(data), "--enlarge", "0.5"])
