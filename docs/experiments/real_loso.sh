@@ -6,14 +6,18 @@
 # transfer on the one sensor it never saw (bench/real_loso.py). Every step is skipped or resumed
 # when its output is there, so a killed run goes on where it stopped.
 #   REAL=runs/real PILE=runs/pile60 OUT=runs/loso docs/experiments/real_loso.sh
+# HELD="sevenscenes d435" runs and scores only those held-out sensors (every sensor's frames
+# but each one's still train the run that holds it out); SEED=1 trains with another seed.
 set -euo pipefail
 REAL=${REAL:-runs/real}
 OUT=${OUT:-runs/loso}
 PILE=${PILE:-runs/pile60}
 RESULTS=${RESULTS:-docs/experiments/real_loso}
 BIN=.venv/bin
+SEED=${SEED:-0}
 SENSORS=(sevenscenes d435 sun tum nyu redwood d415 kinect_v2 arkit)
-for held in "${SENSORS[@]}"; do
+read -r -a HELD <<< "${HELD:-${SENSORS[*]}}"
+for held in "${HELD[@]}"; do
   others=()
   for s in "${SENSORS[@]}"; do [ "$s" = "$held" ] || others+=("$s"); done
   "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "${others[@]}" \
@@ -22,10 +26,10 @@ for held in "${SENSORS[@]}"; do
   sources+=" {path: $OUT/sets/$held, domain: real, weight: 0.5, val_weight: 0.0, transfer_holes: 1.0}]"
   if [ ! -f "$OUT/$held/checkpoints/best.pt" ] || [ ! -f "$OUT/$held/done" ]; then
     "$BIN/model" train --config docs/experiments/finetune_choice3_loso.yaml --out "$OUT/$held" \
-      --device cpu --set tensorboard=false "$sources"
+      --device cpu --set tensorboard=false seed="$SEED" "$sources"
     touch "$OUT/$held/done"
   fi
 done
 args=()
-for held in "${SENSORS[@]}"; do args+=("$held=$OUT/$held/checkpoints/best.pt"); done
+for held in "${HELD[@]}"; do args+=("$held=$OUT/$held/checkpoints/best.pt"); done
 "$BIN/python" bench/real_loso.py --sets "$REAL" --checkpoints "${args[@]}" --out "$RESULTS"
