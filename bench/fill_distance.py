@@ -6,8 +6,8 @@
 For the frames of ``--split`` of a frame-format dataset (the pile's val split, or a set of
 ``bench/real_set.py`` such as ``transfer``), every hole pixel with truth is binned by its
 distance (px, at the frame's own resolution) to the nearest measured pixel
-(``bench/real_base.py``'s :data:`DISTANCE_BINS`); per bin, the MAE of each fill and the share
-of the bin's pixels where it is the nearest to the truth. A network that chooses between
+(``bench/hole_distance.py``'s bins); per bin, the MAE of each fill and the share of the
+bin's pixels where it is the nearest to the truth. A network that chooses between
 fills learns that choice from its training frames: where those have no far holes, or favour
 another fill in them than the frames it is used on, its choice there is extrapolated.
 ``--enlarge K``: each frame's holes are first joined with its own hole mask enlarged K times (a
@@ -27,9 +27,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.hole_distance import DISTANCE_BINS, bin_label, distance_bin, hole_distance  # noqa: E402
 from bench.machine import run_meta  # noqa: E402
 from bench.real import write_results  # noqa: E402
-from bench.real_base import DISTANCE_BINS, bin_label, distance_bin  # noqa: E402
 from model.completers import get_completer  # noqa: E402
 from realdata.frames import iter_frames, report_broken_frame  # noqa: E402
 
@@ -71,8 +71,7 @@ def run(
         gt = f.depth_gt[mask]
         filled = [c.complete(f.rgb, raw, f.camera) for c in completers.values()]
         e = np.stack([np.abs(d[mask] - gt) for d in filled])
-        dist = cv2.distanceTransform((raw <= 0).astype(np.uint8), cv2.DIST_L2, 3)[mask]
-        b = distance_bin(dist)
+        b = distance_bin(hole_distance(raw)[mask])
         best = e.argmin(0)
         for i in range(nb):
             sel = b == i

@@ -35,6 +35,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.hole_distance import hole_distance  # noqa: E402
 from bench.learning import load_split, network_predictor  # noqa: E402
 from bench.machine import cpu_model  # noqa: E402
 from model.checkpoint import load_network  # noqa: E402
@@ -59,7 +60,7 @@ def anatomy(frames, predict, fill: str, edge_m: float) -> dict:
         pred = predict(f)
         base = f.fills[fill]  # computed once by the predictor
         hole = (f.raw <= 0) & (f.gt > 0)
-        dist = cv2.distanceTransform((f.raw <= 0).astype(np.uint8), cv2.DIST_L2, 3)
+        dist = hole_distance(f.raw)
         grad = np.abs(cv2.Sobel(f.gt, cv2.CV_32F, 1, 0, ksize=3)) + np.abs(
             cv2.Sobel(f.gt, cv2.CV_32F, 0, 1, ksize=3)
         )

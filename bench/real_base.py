@@ -18,11 +18,12 @@ measured pixels kept), through :class:`model.inference.NetworkCompleter`'s defau
 
 ``network`` against ``base`` says what the correction adds; ``base`` against the
 ``scaled_`` fills says how well the choice picks on frames unlike its training data. The
-same, split by how far a scored pixel is from the nearest measured one at the network's scale
-(:data:`DISTANCE_BINS`, px), says where in a hole the choice loses. Writes ``real_base.json``
-(``rows``: ``{"set", "sensor", "method", "mae_mm", "pixels"}``; ``by_distance``: the same with
-``distance_px`` and, for each ``scaled_<fill>``, ``oracle_share``, the share of the bin's
-pixels where that fill is the nearest to the truth) and ``real_base.md``.
+same, split by how far a scored pixel is from the nearest measured one at the network's
+scale (``bench/hole_distance.py``'s bins, px), says where in a hole the choice loses. Writes
+``real_base.json`` (``rows``: ``{"set", "sensor", "method", "mae_mm", "pixels"}``;
+``by_distance``: the same with ``distance_px`` and, for each ``scaled_<fill>``,
+``oracle_share``, the share of the bin's pixels where that fill is the nearest to the truth)
+and ``real_base.md``.
 """
 
 from __future__ import annotations
@@ -39,23 +40,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.hole_distance import DISTANCE_BINS, bin_label, distance_bin, hole_distance  # noqa: E402
 from bench.machine import run_meta  # noqa: E402
 from bench.real import scored_frames  # noqa: E402
 from model.completers import check_fill, fill_channels, fill_stack  # noqa: E402
 from model.inference import NetworkCompleter, resize_frame  # noqa: E402
-
-DISTANCE_BINS = (0, 2, 5, 10, 20, 40)
-"""Lower edges (px at the network's scale) of the distance bins; the last is open."""
-
-
-def distance_bin(d: np.ndarray) -> np.ndarray:
-    """Index into :data:`DISTANCE_BINS` of each distance ``d`` (px)."""
-    return np.digitize(d, DISTANCE_BINS[1:])
-
-
-def bin_label(i: int) -> str:
-    lo = DISTANCE_BINS[i]
-    return f"{lo}-{DISTANCE_BINS[i + 1]}" if i + 1 < len(DISTANCE_BINS) else f"{lo}+"
 
 
 class _ZeroCorrection:
@@ -105,9 +94,9 @@ def run(sets: Path, checkpoint: Path, device: str) -> tuple[list[dict], list[dic
         for name, b in zip(names, back, strict=True):
             out[f"scaled_{name}"] = np.where(measured, f.depth_raw, b)
         # distance (px at the network's scale) to the nearest measured pixel there
-        far = (small[1] <= 0).astype(np.uint8)
-        dist = cv2.distanceTransform(far, cv2.DIST_L2, 3)
-        bins = distance_bin(cv2.resize(dist, (w, h), interpolation=cv2.INTER_LINEAR)[mask])
+        dist = cv2.resize(hole_distance(small[1]), (w, h), interpolation=cv2.INTER_LINEAR)
+        bins = distance_bin(dist[mask])
+        in_bin = [bins == i for i in range(len(DISTANCE_BINS))]
         out["scaled_mean"] = np.where(measured, f.depth_raw, np.mean(back, axis=0))
         errors = {k: np.abs(v[mask] - gt) for k, v in out.items()}
         closest = np.argmin([errors[f"scaled_{n}"] for n in names], axis=0)
@@ -117,8 +106,7 @@ def run(sets: Path, checkpoint: Path, device: str) -> tuple[list[dict], list[dic
             a[0] += float(e.sum())
             a[1] += int(e.size)
             fill = names.index(k[7:]) if k.startswith("scaled_") and k[7:] in names else None
-            for i in range(len(DISTANCE_BINS)):
-                sel = bins == i
+            for i, sel in enumerate(in_bin):
                 b = by_bin[(set_name, sensor, k, i)]
                 b[0] += float(e[sel].sum())
                 b[1] += int(sel.sum())
