@@ -40,8 +40,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from figures import colorize, label  # noqa: E402
-
+from bench.figures import colorize, label  # noqa: E402
 from realdata.camera import Intrinsics, look_at  # noqa: E402
 from realdata.config import load_config  # noqa: E402
 from synth.artifacts.active_stereo import ActiveStereoConfig, ActiveStereoSimulator  # noqa: E402

@@ -65,8 +65,12 @@ def held_out_sensors(imported: Path, names: list[str]) -> dict[str, str]:
     return out
 
 
-def run(sets: Path, checkpoints: dict[str, Path], device: str) -> list[dict]:
-    """One row per (set, sensor, method) of the sensors with a checkpoint: pooled MAE."""
+def run(
+    sets: Path, checkpoints: dict[str, Path], device: str, by_frame: list[dict] | None = None
+) -> list[dict]:
+    """One row per (set, sensor, method) of the sensors with a checkpoint: pooled MAE; with
+    ``by_frame`` a list, one row per frame and method is appended to it too (``frame``: the
+    frame's id)."""
     by_sensor = held_out_sensors(sets / "imported", list(checkpoints))
     completers = {m: get_completer(m) for m in CLASSICAL}
     nets = {name: NetworkCompleter(c, device, keep_valid=True) for name, c in checkpoints.items()}
@@ -83,6 +87,10 @@ def run(sets: Path, checkpoints: dict[str, Path], device: str) -> list[dict]:
             a = acc[(set_name, sensor, held, method)]
             a[0] += float(err.sum())
             a[1] += int(err.size)
+            if by_frame is not None:
+                by_frame.append({"set": set_name, "sensor": sensor, "frame": f.record.id,
+                                 "method": method, "mae_mm": float(err.mean()) * 1000,
+                                 "pixels": int(err.size)})  # fmt: skip
         print(f"{set_name}/{f.record.id}: done ({held} held out)", file=sys.stderr, flush=True)
     for sensor in sorted(left_out):
         print(f"{sensor}: no checkpoint holds it out; left out", file=sys.stderr)
@@ -100,7 +108,7 @@ def run(sets: Path, checkpoints: dict[str, Path], device: str) -> list[dict]:
     ]
 
 
-def markdown(rows: list[dict], meta: dict) -> str:
+def markdown(rows: list[dict], meta: dict, by_frame: list[dict] = ()) -> str:
     mae = {(r["set"], r["sensor"], r["method"]): r["mae_mm"] for r in rows}
     held = {(r["set"], r["sensor"]): r["held_out"] for r in rows}
     lines = [
@@ -127,7 +135,36 @@ def markdown(rows: list[dict], meta: dict) -> str:
             f"{net:.2f}{'*' if win else ''} | {net / classical[best]:.3f} |"
         )
     lines += ["", f"Network at or below the best classical on {wins} of {len(keys)} rows."]
+    if by_frame:
+        lines += per_frame_lines(rows, by_frame)
     return "\n".join(lines) + "\n"
+
+
+def per_frame_lines(rows: list[dict], by_frame: list[dict]) -> list[str]:
+    """Per (set, sensor): on how many of its frames the network is at or below the row's best
+    classical completer (the pooled one), and the range of network / that completer."""
+    mae = {(r["set"], r["sensor"], r["method"]): r["mae_mm"] for r in rows}
+    frame = {(r["set"], r["sensor"], r["frame"], r["method"]): r["mae_mm"] for r in by_frame}
+    lines = [
+        "",
+        "## Per frame",
+        "",
+        "Against the row's best classical completer on each frame (`bench/real_placements.py`"
+        " lays one mask at several placements: one frame each).",
+        "",
+        "| set | sensor | best classical | frames | network at or below it "
+        "| network / it, min-median-max |",
+        "|---|---|---|---:|---:|---|",
+    ]
+    for s, n in sorted({(r["set"], r["sensor"]) for r in rows}):
+        classical = {m: mae[(s, n, m)] for m in CLASSICAL if (s, n, m) in mae}
+        best = min(classical, key=classical.get)
+        ids = sorted({k[2] for k in frame if k[:2] == (s, n)})
+        ratio = np.array([frame[(s, n, i, NETWORK)] / frame[(s, n, i, best)] for i in ids])
+        won = int((ratio <= 1).sum())
+        lines.append(f"| {s} | {n} | {best} | {len(ids)} | {won} | {ratio.min():.3f} - "
+                     f"{np.median(ratio):.3f} - {ratio.max():.3f} |")  # fmt: skip
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,12 +176,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
-    rows = run(args.sets, parse_checkpoints(args.checkpoints), args.device)
+    by_frame: list[dict] = []
+    rows = run(args.sets, parse_checkpoints(args.checkpoints), args.device, by_frame)
     if not rows:
         print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
         return 2
     meta = run_meta("bench/real_loso.py", argv)
-    write_results(args.out, "real_loso", {"meta": meta, "rows": rows}, markdown(rows, meta))
+    body = {"meta": meta, "rows": rows, "by_frame": by_frame}
+    write_results(args.out, "real_loso", body, markdown(rows, meta, by_frame))
     return 0
 
 

@@ -13,6 +13,17 @@ another of its frames' holes, moved, and the loss sees the sensor's own depth th
 colour, real scenes and real hole shapes, no simulation. The frames of these sensors then must
 not be scored by hole transfer with a network trained on them (their measured depth was its
 target): score on the other sensors.
+
+``--hide DATA/real/transfer DATA/real/sevenscenes_fused`` (scoring sets of
+``bench/real_set.py``: hole transfer, fused truth) first removes from each frame every pixel
+they score on it (truth in ``depth_gt``, a hole in ``depth_raw``, over all their views of that
+frame), from the input and the truth alike: such a set holds only what the camera gave outside
+the scored holes, so a network tuned on it (its camera's own frames, as they come, without
+truth) may then be scored on those frames without having seen a scored pixel. Frames of one
+sensor that see the same scene from known poses (7-Scenes) would still show a point scored in
+one frame to the network through another: ``--hide-seen TOL`` (metres) also removes from each
+frame every pixel whose point projects, within ``TOL`` of the scored truth there, onto a pixel
+(or its 8 neighbours) scored in another frame of its dataset (:func:`seen_elsewhere`).
 """
 
 from __future__ import annotations
@@ -23,23 +34,106 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
 from model.inference import resize_frame  # noqa: E402
-from realdata.camera import CameraInfo  # noqa: E402
-from realdata.frames import DatasetWriter, iter_frames, report_broken_frame  # noqa: E402
+from realdata.camera import CameraInfo, backproject  # noqa: E402
+from realdata.frames import DatasetWriter, Frame, iter_frames, report_broken_frame  # noqa: E402
 
 PILE_FX = 230.0
 """Focal length (px) of the pile renders the shipped network is trained on."""
 
 
-def write_selfsup_set(imported: Path, sensors: list[str], out: Path, fx: float) -> int:
+def scored_truth(sets: list[Path]) -> dict[str, np.ndarray]:
+    """Frame -> (H, W) float32 metres: the truth that the scoring ``sets`` score on it (their
+    ``depth_gt`` where their ``depth_raw`` has a hole), 0 elsewhere; over all their views of
+    that frame. A frame is named ``<scene>__<view>`` of the frame the set was made from: a
+    hole-transfer set's scene (:mod:`realdata.hole_transfer`), or a set of one view per frame
+    (the fused truth) by its own scene and view. A missing set raises, naming the folder."""
+    for root in sets:
+        if not (root / "frames.jsonl").is_file():
+            raise FileNotFoundError(f"{root}: no frames.jsonl (a scoring set of bench/real_set.py)")
+    out: dict[str, np.ndarray] = {}
+    for root in sets:
+        for f in iter_frames(root, on_error=report_broken_frame):
+            rec = f.record
+            hole_transfer = rec.view.startswith("holes_") and "__" in rec.scene
+            key = rec.scene if hole_transfer else f"{rec.scene}__{rec.view}".replace("/", "_")
+            truth = np.where((f.depth_gt > 0) & ~(f.depth_raw > 0), f.depth_gt, 0.0)
+            if key in out:
+                if out[key].shape != truth.shape:
+                    raise ValueError(f"{root}: frame {key} is {truth.shape}, "
+                                     f"elsewhere {out[key].shape}")  # fmt: skip
+                out[key] = np.where(truth > 0, truth, out[key])
+            else:
+                out[key] = truth.astype(np.float32)
+    return out
+
+
+def seen_elsewhere(
+    frames: dict[str, Frame], scored: dict[str, np.ndarray], tol_m: float
+) -> dict[str, np.ndarray]:
+    """Key of ``frames`` -> (H, W) bool, True at the pixels of that frame whose point (its
+    measured depth, its ``T_world_cam``) projects into another frame onto a pixel of its
+    ``scored`` truth (:func:`scored_truth`) dilated by one pixel, within ``tol_m`` metres of
+    that truth's depth (its largest over the 3x3 neighbourhood, or its smallest): the pixels
+    through which that frame's scored truth would be seen."""
+    box = np.ones((3, 3), np.uint8)
+    big = {k: cv2.dilate(t, box) for k, t in scored.items()}
+    small = {k: -cv2.dilate(np.where(t > 0, -t, -np.inf).astype(np.float32), box)
+             for k, t in scored.items()}  # fmt: skip
+    out = {}
+    for kj, fj in frames.items():
+        seen = np.zeros(fj.depth_raw.shape, bool)
+        valid = fj.depth_raw > 0
+        pts = backproject(fj.depth_raw, fj.camera.intrinsics)[valid]  # (N, 3) camera j
+        world = pts @ fj.camera.T_world_cam[:3, :3].T + fj.camera.T_world_cam[:3, 3]
+        vj, uj = np.nonzero(valid)
+        for ki, fi in frames.items():
+            if ki == kj or ki not in scored:
+                continue
+            T = np.linalg.inv(fi.camera.T_world_cam)
+            c = world @ T[:3, :3].T + T[:3, 3]
+            K = fi.camera.intrinsics
+            z = c[:, 2]
+            front = z > 1e-6
+            u = np.full(len(z), -1)
+            v = np.full(len(z), -1)
+            u[front] = np.round(c[front, 0] / z[front] * K.fx + K.cx).astype(int)
+            v[front] = np.round(c[front, 1] / z[front] * K.fy + K.cy).astype(int)
+            h, w = big[ki].shape
+            inside = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+            ui, vi, zi = u[inside], v[inside], z[inside]
+            hi, lo = big[ki][vi, ui], small[ki][vi, ui]
+            hit = np.zeros(len(z), bool)
+            hit[inside] = (hi > 0) & (zi > lo - tol_m) & (zi < hi + tol_m)
+            seen[vj[hit], uj[hit]] = True
+        out[kj] = seen
+    return out
+
+
+def write_selfsup_set(
+    imported: Path,
+    sensors: list[str],
+    out: Path,
+    fx: float,
+    hide: list[Path] = (),
+    hide_seen_m: float | None = None,
+) -> int:
     """Write the frames of ``imported/<sensor>`` for each of ``sensors`` to ``out``; returns
-    how many were written. A missing dataset raises (it names the folder) before anything is
-    written."""
+    how many were written. With ``hide`` (scoring sets) the pixels they score on a frame are
+    removed from that frame first (:func:`scored_truth`), and with ``hide_seen_m`` too the
+    pixels that see them from another frame of its dataset (:func:`seen_elsewhere`). A
+    missing dataset raises (it names the folder) before anything is written."""
+    if hide_seen_m is not None and not hide:
+        raise ValueError("hide_seen_m needs hide (the scoring sets whose pixels to hide)")
     for name in sensors:
         if not (imported / name / "frames.jsonl").is_file():
             raise FileNotFoundError(
                 f"{imported / name}: no frames.jsonl (run bench/real_set.py first)"
             )
+    truth = scored_truth(list(hide)) if hide else {}
     writer = DatasetWriter(
         out, name="real_selfsup", domain="real",
         generator={"real_selfsup": "bench/real_selfsup_set.py"},
@@ -47,12 +141,31 @@ def write_selfsup_set(imported: Path, sensors: list[str], out: Path, fx: float) 
     )  # fmt: skip
     n = 0
     for name in sensors:
-        for f in iter_frames(imported / name, on_error=report_broken_frame):
+        frames = {
+            f"{f.record.scene}__{f.record.view}".replace("/", "_"): f  # hole_transfer's scene
+            for f in iter_frames(imported / name, on_error=report_broken_frame)
+        }
+        for key, f in frames.items():
+            if key in truth and truth[key].shape != f.depth_raw.shape:
+                raise ValueError(
+                    f"{' '.join(map(str, hide))}: frame {key} is {truth[key].shape}, its frame in "
+                    f"{imported / name} {f.depth_raw.shape}: not the frames it was made from"
+                )
+        seen = {}
+        if hide_seen_m is not None:
+            seen = seen_elsewhere(frames, {k: truth[k] for k in frames if k in truth}, hide_seen_m)
+        for key, f in frames.items():
             # a dataset of several scenes keeps them apart; one named as the dataset, as is
             scene = name if f.record.scene == name else f"{name}__{f.record.scene}"
             if writer.has(f"{scene}/{f.record.view}"):
                 continue
-            rgb, depth = resize_frame(f.rgb, f.depth_raw, fx / f.camera.intrinsics.fx)
+            depth = f.depth_raw
+            gone = truth[key] > 0 if key in truth else None
+            if key in seen:
+                gone = seen[key] if gone is None else gone | seen[key]
+            if gone is not None:
+                depth = np.where(gone, 0.0, depth).astype(np.float32)
+            rgb, depth = resize_frame(f.rgb, depth, fx / f.camera.intrinsics.fx)
             cam = f.camera
             writer.add_view(
                 scene=scene,
@@ -65,11 +178,22 @@ def write_selfsup_set(imported: Path, sensors: list[str], out: Path, fx: float) 
                     cam.intrinsics.resized(depth.shape[1], depth.shape[0]),
                     cam.T_world_cam,
                     cam.depth_scale,
-                    {**cam.sensor, "truth": "none: its own measurement (hole transfer)"},
+                    {
+                        **cam.sensor,
+                        "truth": "none: its own measurement (hole transfer)",
+                        **({"hidden": _hidden_note(hide, hide_seen_m)} if gone is not None else {}),
+                    },
                 ),
             )
             n += 1
     return n
+
+
+def _hidden_note(hide: list[Path], hide_seen_m: float | None) -> str:
+    note = f"pixels scored by {' '.join(map(str, hide))}"
+    if hide_seen_m is not None:
+        note += f", and those seeing them from its other frames (within {hide_seen_m} m)"
+    return note
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,8 +202,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sensors", nargs="+", required=True, help="dataset names in --imported")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--fx", type=float, default=PILE_FX, help="network pixel scale (px)")
+    ap.add_argument(
+        "--hide", type=Path, nargs="+", default=[],
+        help="scoring sets whose scored pixels are removed from the frames first",
+    )  # fmt: skip
+    ap.add_argument(
+        "--hide-seen", type=float, default=None, metavar="TOL_M",
+        help="with --hide, also remove the pixels that see a scored pixel from another frame",
+    )  # fmt: skip
     args = ap.parse_args(argv)
-    n = write_selfsup_set(args.imported, args.sensors, args.out, args.fx)
+    n = write_selfsup_set(args.imported, args.sensors, args.out, args.fx, args.hide, args.hide_seen)
     print(f"{args.out}: {n} frames written", file=sys.stderr)
     return 0
 

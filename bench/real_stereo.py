@@ -46,8 +46,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from figures import colorize, label  # noqa: E402
-
+from bench.figures import colorize, label  # noqa: E402
 from synth.artifacts.stereo_matching import (  # noqa: E402
     MatchConfig,
     disparity_to_depth,

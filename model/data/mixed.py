@@ -248,8 +248,8 @@ class MixedDataset(torch.utils.data.Dataset):
 
     def _transferred_holes(self, i: int, sample: dict, rng: np.random.Generator) -> dict:
         """``sample`` with the holes of another frame of its source laid over its own (see
-        :attr:`AugmentConfig.transfer_holes`), without ``fill``; ``sample`` itself if its
-        source has one frame."""
+        :attr:`AugmentConfig.transfer_holes`), without ``fill``; a source of one frame lends
+        it its own holes, moved (one real frame of a camera still trains by hole transfer)."""
         si = self._entries[i].source
         if self._by_source is None:  # entries never change after construction
             self._by_source = {}
@@ -257,9 +257,10 @@ class MixedDataset(torch.utils.data.Dataset):
                 self._by_source.setdefault(e.source, []).append(k)
         same = self._by_source[si]
         if len(same) < 2:
-            return sample
-        r = int(rng.integers(len(same) - 1))  # any frame of the source but i
-        j = same[r if r < bisect.bisect_left(same, i) else r + 1]
+            j = i
+        else:
+            r = int(rng.integers(len(same) - 1))  # any frame of the source but i
+            j = same[r if r < bisect.bisect_left(same, i) else r + 1]
         holes = (self.base_sample(j)["depth_raw"][0] <= 0).numpy()
         h, w = sample["depth_raw"].shape[1:]
         if holes.shape != (h, w):

@@ -176,6 +176,13 @@ def test_loso_bench_scores_each_sensor_by_its_own_checkpoint_only(tmp_path, caps
     best = min(r["mae_mm"] for r in rows if r["method"] in real.CLASSICAL)
     md = (out / "real_loso.md").read_text()
     assert f"| {mine['mae_mm'] / best:.3f} |" in md and "of 1 rows" in md
+    # per frame: the pooled row is their pixel-weighted mean, one frame here
+    by_frame = json.loads((out / "real_loso.json").read_text())["by_frame"]
+    net = [r for r in by_frame if r["method"] == real.NETWORK]
+    assert len(net) == 1 and net[0]["sensor"] == "A"
+    pooled = sum(r["mae_mm"] * r["pixels"] for r in net) / sum(r["pixels"] for r in net)
+    np.testing.assert_allclose(pooled, mine["mae_mm"], rtol=1e-6)
+    assert "## Per frame" in md and "| transfer | A |" in md.split("## Per frame")[1]
     with pytest.raises(FileNotFoundError, match=r"imported/c: no frames\.jsonl"):
         real_loso.main(["--sets", str(sets), "--checkpoints", f"c={ckpt}"])
     with pytest.raises(ValueError, match="expected NAME=CHECKPOINT"):

@@ -39,3 +39,93 @@ def test_frames_are_resized_to_the_network_scale_with_their_depth_as_truth(tmp_p
     with pytest.raises(FileNotFoundError, match="missing"):
         write_selfsup_set(imported, ["cam", "missing"], tmp_path / "x", fx)
     assert not (tmp_path / "x").exists()  # refused before anything was written
+
+
+def test_hide_removes_every_pixel_the_transfer_set_scores_from_input_and_truth(tmp_path):
+    """With ``hide`` a frame keeps only what its camera measured outside the holes laid on it
+    by a hole-transfer set (over all its masks), in input and truth alike; frames the set has
+    no holes for are written as they are; a transfer set of other frames is refused."""
+    from realdata.hole_transfer import HoleMask, write_transfer_dataset
+
+    imported = tmp_path / "imported"
+    make_toy_dataset(imported / "cam", scenes=2, views=1, w=64, h=48, seed=3)
+    frames = list(iter_frames(imported / "cam"))
+    rng = np.random.default_rng(0)
+    masks = [HoleMask(f"m{k}", "other", rng.random((48, 64)) < 0.2) for k in range(2)]
+    transfer = tmp_path / "transfer"
+    write_transfer_dataset([("cam", frames[0])], masks, transfer)  # holes on frame 0 only
+    scored = (frames[0].depth_raw > 0) & (masks[0].holes | masks[1].holes)
+    assert scored.sum() > 100
+    out = tmp_path / "own"
+    fx = frames[0].camera.intrinsics.fx  # the frames' own scale: nothing resized
+    assert write_selfsup_set(imported, ["cam"], out, fx, hide=[transfer]) == 2
+    got = {(f.record.scene, f.record.view): f for f in iter_frames(out)}
+    a = got[(f"cam__{frames[0].record.scene}", frames[0].record.view)]
+    assert (a.depth_raw[scored] == 0).all() and (a.depth_gt[scored] == 0).all()
+    keep = ~scored
+    np.testing.assert_allclose(a.depth_raw[keep], frames[0].depth_raw[keep], atol=1e-3)
+    np.testing.assert_array_equal(a.depth_gt, a.depth_raw)
+    assert "hidden" in a.camera.sensor
+    b = got[(f"cam__{frames[1].record.scene}", frames[1].record.view)]
+    np.testing.assert_allclose(b.depth_raw, frames[1].depth_raw, atol=1e-3)
+    assert "hidden" not in b.camera.sensor
+    wrong = tmp_path / "imported_big"
+    make_toy_dataset(wrong / "cam", scenes=2, views=1, w=80, h=60, seed=3)
+    with pytest.raises(ValueError, match="not the frames it was made from"):
+        write_selfsup_set(wrong, ["cam"], tmp_path / "y", fx, hide=[transfer])
+    with pytest.raises(FileNotFoundError, match="no frames.jsonl"):
+        write_selfsup_set(imported, ["cam"], tmp_path / "z", fx, hide=[tmp_path / "none"])
+
+
+def test_hide_seen_removes_the_pixels_that_see_a_scored_point_from_another_frame(tmp_path):
+    """Two frames of one scene from the same pose: holes laid on the first only. With
+    ``hide_seen_m`` the second loses the pixels that show the first's scored points (at most
+    one pixel beyond them), without it keeps them; a far-off depth is not the same point."""
+    from realdata.camera import CameraInfo, Intrinsics
+    from realdata.frames import DatasetWriter
+    from realdata.hole_transfer import HoleMask, write_transfer_dataset
+
+    h, w = 48, 64
+    rng = np.random.default_rng(1)
+    depth = (1.0 + 0.2 * rng.random((h, w))).astype(np.float32)
+    rgb = rng.integers(0, 255, (h, w, 3), dtype=np.uint8)
+    cam = CameraInfo(Intrinsics(50.0, 50.0, (w - 1) / 2, (h - 1) / 2, w, h), np.eye(4), 0.001)
+    imported = tmp_path / "imported"
+    writer = DatasetWriter(imported / "cam", name="cam", domain="real", generator={"t": 1})
+    far = depth.copy()
+    far[:, : w // 2] += 0.5  # the left half of the second frame sees something else
+    for view, d in (("0", depth), ("1", far)):
+        writer.add_view(scene="cam", view=view, split="val", rgb=rgb, depth_raw=d,
+                        depth_gt=np.zeros_like(d), camera=cam)  # fmt: skip
+    first = next(f for f in iter_frames(imported / "cam") if f.record.view == "0")
+    holes = np.zeros((h, w), bool)
+    holes[10:20, 5:60] = True
+    transfer = tmp_path / "transfer"
+    write_transfer_dataset([("cam", first)], [HoleMask("m", "other", holes)], transfer)
+    fx = 50.0
+    write_selfsup_set(imported, ["cam"], tmp_path / "plain", fx, hide=[transfer])
+    write_selfsup_set(imported, ["cam"], tmp_path / "seen", fx, hide=[transfer], hide_seen_m=0.02)
+    get = {p: {f.record.view: f for f in iter_frames(tmp_path / p)} for p in ("plain", "seen")}
+    assert (get["plain"]["1"].depth_raw > 0).all()  # only the first frame's pixels are hidden
+    gone = get["seen"]["1"].depth_raw <= 0
+    right = np.zeros((h, w), bool)
+    right[:, w // 2 :] = True
+    assert gone[holes & right].all()  # the same points, seen by the second frame
+    near = np.zeros((h, w), bool)
+    near[9:21, 4:61] = True
+    assert not gone[~(near & right)].any()  # nothing else, and not the far-off left half
+    np.testing.assert_array_equal(get["seen"]["0"].depth_raw, get["plain"]["0"].depth_raw)
+    # a set of fused truth (one view per frame, its holes' truth): its points, scored in the
+    # second frame's holes, are hidden in the first, which measured them
+    fused = DatasetWriter(tmp_path / "fused", name="f", domain="real", generator={"t": 1})
+    raw = far.copy()
+    raw[30:40, 40:60] = 0.0  # holes of the second frame's own sensor, with fused truth
+    fused.add_view(scene="cam", view="1", split="val", rgb=rgb, depth_raw=raw, depth_gt=far,
+                   camera=cam)  # fmt: skip
+    write_selfsup_set(imported, ["cam"], tmp_path / "f", fx, hide=[tmp_path / "fused"],
+                      hide_seen_m=0.02)  # fmt: skip
+    a = {f.record.view: f for f in iter_frames(tmp_path / "f")}["0"]
+    assert (a.depth_raw[30:40, 40:60] == 0).all()
+    assert (a.depth_raw[:28] > 0).all() and (a.depth_raw[42:] > 0).all()
+    with pytest.raises(ValueError, match="needs hide"):
+        write_selfsup_set(imported, ["cam"], tmp_path / "x", fx, hide_seen_m=0.02)

@@ -488,3 +488,28 @@ def test_a_sources_own_transfer_share_overrides_the_augmentations(sources):
         assert all(torch.equal(plain[(i, 3 + i)][k], off[(i, 3 + i)][k]) for k in plain[0]), i
     with pytest.raises(ValueError, match="transfer_holes"):
         replace(real, transfer_holes=-0.1)
+
+
+def test_a_source_of_one_frame_lends_it_its_own_holes_moved(tmp_path):
+    """One real frame of a camera still trains by hole transfer: its own holes, moved, land on
+    measured pixels (holes with truth), and nothing measured is invented."""
+    from dataclasses import replace
+
+    from realdata.toy import make_toy_dataset
+
+    root = make_toy_dataset(tmp_path / "one", scenes=1, views=1, seed=2, val_every=99)
+    src = SourceConfig(str(root), transfer_holes=1.0)
+    plain = MixedDataset([replace(src, transfer_holes=0.0)], "train")
+    ds = MixedDataset([src], "train")
+    assert len(ds) == 1
+    a = plain[(0, 4)]
+    assert (a["depth_raw"] <= 0).any()  # the frame has holes to lend
+    gained = 0
+    for seed in range(4):
+        b = ds[(0, seed)]
+        own = a["depth_raw"] <= 0
+        assert (b["depth_raw"][own] <= 0).all()
+        kept = b["depth_raw"] > 0
+        assert torch.equal(b["depth_raw"][kept], a["depth_raw"][kept])
+        gained += int(((b["depth_raw"] <= 0) & (b["depth_gt"] > 0) & ~own).sum())
+    assert gained > 0

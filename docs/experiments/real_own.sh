@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Tuned on the camera's own frames (docs/experiments.md, "On real sensors: tuned on the
+# camera's own frames"): for each held-out sensor, the leave-one-sensor-out network that never
+# saw it (INIT/<sensor>/checkpoints/best.pt, docs/experiments/real_loso.sh) is fine-tuned on
+# the pile and on that sensor's own frames with every pixel that hole transfer or the fused
+# truth scores removed, and every pixel that sees such a point from another of its frames
+# (bench/real_selfsup_set.py --hide --hide-seen; docs/experiments/finetune_own_frames.yaml),
+# then scored on that sensor (bench/real_loso.py, last.pt). Resumable like real_loso.sh.
+#   INIT=runs/loso OUT=runs/own SEED=0 HELD="d435 sevenscenes" docs/experiments/real_own.sh
+set -euo pipefail
+REAL=${REAL:-runs/real}
+INIT=${INIT:-runs/loso}
+OUT=${OUT:-runs/own}
+PILE=${PILE:-runs/pile60}
+RESULTS=${RESULTS:-docs/experiments/real_own/seed0}
+BIN=.venv/bin
+SEED=${SEED:-0}
+read -r -a HELD <<< "${HELD:-d435 sevenscenes}"
+for held in "${HELD[@]}"; do
+  "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "$held" \
+    --hide "$REAL/transfer" "$REAL/sevenscenes_fused" --hide-seen 0.02 --out "$OUT/sets/$held"
+  sources="data.sources=[{path: $PILE, domain: synthetic, redegrade: true},"
+  sources+=" {path: $OUT/sets/$held, domain: real, weight: 1.0, val_weight: 0.0, transfer_holes: 1.0}]"
+  if [ ! -f "$OUT/$held/checkpoints/last.pt" ] || [ ! -f "$OUT/$held/done" ]; then
+    "$BIN/model" train --config docs/experiments/finetune_own_frames.yaml --out "$OUT/$held" \
+      --device cpu --set tensorboard=false seed="$SEED" \
+      init_from="$INIT/$held/checkpoints/best.pt" "$sources"
+    touch "$OUT/$held/done"
+  fi
+done
+args=()
+for held in "${HELD[@]}"; do args+=("$held=$OUT/$held/checkpoints/last.pt"); done
+"$BIN/python" bench/real_loso.py --sets "$REAL" --checkpoints "${args[@]}" --out "$RESULTS"
