@@ -66,14 +66,22 @@ def held_out_sensors(imported: Path, names: list[str]) -> dict[str, str]:
 
 
 def run(
-    sets: Path, checkpoints: dict[str, Path], device: str, by_frame: list[dict] | None = None
+    sets: Path,
+    checkpoints: dict[str, Path],
+    device: str,
+    by_frame: list[dict] | None = None,
+    native_fill: bool = False,
 ) -> list[dict]:
     """One row per (set, sensor, method) of the sensors with a checkpoint: pooled MAE; with
     ``by_frame`` a list, one row per frame and method is appended to it too (``frame``: the
-    frame's id)."""
+    frame's id). ``native_fill``: the networks' correction and choice resized back onto their
+    fills made at the frame's size (:class:`model.inference.NetworkCompleter`)."""
     by_sensor = held_out_sensors(sets / "imported", list(checkpoints))
     completers = {m: get_completer(m) for m in CLASSICAL}
-    nets = {name: NetworkCompleter(c, device, keep_valid=True) for name, c in checkpoints.items()}
+    nets = {
+        name: NetworkCompleter(c, device, keep_valid=True, native_fill=native_fill)
+        for name, c in checkpoints.items()
+    }
     acc: dict[tuple, list[float]] = defaultdict(lambda: [0.0, 0])
     left_out: set[str] = set()
     for set_name, f, mask, sensor in scored_frames(sets):
@@ -174,10 +182,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("docs/experiments/real_loso"))
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument(
+        "--native-fill", action="store_true",
+        help="the networks' correction and choice resized back onto full-size fills",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     by_frame: list[dict] = []
-    rows = run(args.sets, parse_checkpoints(args.checkpoints), args.device, by_frame)
+    ckpts = parse_checkpoints(args.checkpoints)
+    rows = run(args.sets, ckpts, args.device, by_frame, args.native_fill)
     if not rows:
         print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
         return 2

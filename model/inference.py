@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from model.checkpoint import build_from_checkpoint, load_checkpoint, resolve_device
-from model.completers import as_depth, fill_depth
+from model.completers import as_depth, fill_depth, fill_stack
 from model.data import arrays_to_sample
 from model.network import DepthCompletionNet
 from realdata.camera import CameraInfo
@@ -125,11 +125,12 @@ class NetworkCompleter:
         flip: average the prediction with that of the mirrored frame (:func:`run_network`;
             twice the network's time).
         native_fill: for a residual network on a resized frame, resize back only its
-            correction (output minus fill, at the network's scale) and add it to the fill
-            made at the frame's own resolution, so that a correction of zero returns that
-            fill exactly; costs the fill at native resolution (a full-size joint bilateral:
-            slower than the rest together; for a choice of fills, their mean, with the gate's
-            move counted in the correction). False (default): resize back the whole output.
+            correction (output minus its base, at the network's scale) and add it to the
+            base made at the frame's own resolution, so that a correction of zero returns
+            that fill exactly: its fill, or for a pair or a choice of fills each fill made
+            at full size, mixed by the network's per-pixel weights resized back bilinearly.
+            Costs the fills at native resolution (a full-size joint bilateral: slower than
+            the rest together). False (default): resize back the whole output.
         depth_resize: how measured depth is resized to the network's scale. ``area``
             (default, :func:`resize_depth_area`): a network pixel takes the mean of the
             measured pixels it overlaps, weighted by overlap, and is a hole only where it
@@ -203,16 +204,22 @@ class NetworkCompleter:
         size = (max(1, round(w * s)), max(1, round(h * s)))
         if size == (w, h):
             out = self._run(rgb, depth_raw)[0]
-        else:
-            small_out, small_fill = self._run(*resize_frame(rgb, depth_raw, s, self.depth_resize))
-            if self.native_fill and self.net.cfg.residual:
-                correction = cv2.resize(
-                    small_out - small_fill, (w, h), interpolation=cv2.INTER_LINEAR
-                )
+        elif self.native_fill and self.net.cfg.residual:
+            small = resize_frame(rgb, depth_raw, s, self.depth_resize)
+            correction, weights = self._parts(*small)
+            correction = cv2.resize(correction, (w, h), interpolation=cv2.INTER_LINEAR)
+            if weights is None:
                 fill = np.asarray(fill_depth(self.fill, rgb, depth_raw), np.float32)
-                out = np.maximum(fill + correction, 0.0)
             else:
-                out = cv2.resize(small_out, (w, h), interpolation=cv2.INTER_LINEAR)
+                fills = fill_stack(self.fill, rgb, depth_raw)
+                up = np.stack(
+                    [cv2.resize(x, (w, h), interpolation=cv2.INTER_LINEAR) for x in weights]
+                )
+                fill = (up * fills).sum(0) / np.maximum(up.sum(0), 1e-6)
+            out = np.maximum(fill + correction, 0.0)
+        else:
+            small_out, _ = self._run(*resize_frame(rgb, depth_raw, s, self.depth_resize))
+            out = cv2.resize(small_out, (w, h), interpolation=cv2.INTER_LINEAR)
         if self.keep_valid:
             out = np.where(depth_raw > 0, depth_raw, out)
         return out
@@ -232,6 +239,29 @@ class NetworkCompleter:
         b = self.batch(rgb, depth_raw)
         out = run_network(self.net, b["rgb"], b["fill"], b["mask"], self.flip)
         return out[0, 0].float().cpu().numpy(), self.given_fill(b)
+
+    def _parts(
+        self, rgb: np.ndarray, depth_raw: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """At the size given, a residual network's correction (its depth minus its base, (H, W)
+        metres) and its fills' weights in that base ((K, H, W), None for one fill); with
+        ``flip`` each the mean of the frame's and the mirrored frame's (their mix is then the
+        flipped mean of :func:`run_network`, the fills being mirror images)."""
+        b = self.batch(rgb, depth_raw)
+        passes = [self.net(b["rgb"], b["fill"], b["mask"], all_outputs=True)]
+        if self.flip:
+            m = self.net(*(b[k].flip(-1) for k in ("rgb", "fill", "mask")), all_outputs=True)
+            passes.append(m)
+        corrections, weights = [], []
+        for k, o in enumerate(passes):
+            back = (lambda t: t.flip(-1)) if k else (lambda t: t)
+            corrections.append(back(o.depth - o.base))
+            if o.weights is not None:
+                weights.append(back(o.weights))
+        correction = torch.stack(corrections).mean(0)[0, 0].float().cpu().numpy()
+        if not weights:
+            return correction, None
+        return correction, torch.stack(weights).mean(0)[0].float().cpu().numpy()
 
     @staticmethod
     def given_fill(batch: dict[str, torch.Tensor]) -> np.ndarray:

@@ -23,13 +23,15 @@ class NetOutput:
     ceil(H/s), ceil(W/s)) metres (empty without early feedback); ``rgb`` (B, 3, H, W) in
     [0, 1] or None; ``base`` (B, 1, H, W) metres: what a residual network adds its correction
     to (its fill, a pair's gated or a choice's softmax mix of the fills), None without a
-    residual.
+    residual; ``weights`` (B, K, H, W): for a pair or a choice of K fills, each fill's
+    per-pixel weight in that base (they sum to 1), None otherwise.
     """
 
     depth: torch.Tensor
     early: list[torch.Tensor] = field(default_factory=list)
     rgb: torch.Tensor | None = None
     base: torch.Tensor | None = None
+    weights: torch.Tensor | None = None
 
 
 def _zero_head(cin: int, cout: int) -> nn.Conv2d:
@@ -165,12 +167,16 @@ class DepthCompletionNet(nn.Module):
                 early.append(d[:, :, : math.ceil(h / s), : math.ceil(w / s)])
         raw = self.head(y)[:, :, :h, :w]
         base = depth_fill if cfg.residual else centre
+        weights = None
         if nf == 2:  # the gate moves the base from the mean toward either fill
-            base = base + torch.tanh(raw[:, 1:2]) * (fills[:, 1:2] - fills[:, 0:1]) / 2
+            gate = torch.tanh(raw[:, 1:2])
+            base = base + gate * (fills[:, 1:2] - fills[:, 0:1]) / 2
+            weights = torch.cat([(1 - gate) / 2, (1 + gate) / 2], dim=1)
             raw = raw[:, 0:1]
         elif nf > 2:  # softmax weights over the fills, the first's logit fixed at 0
             logits = torch.cat([torch.zeros_like(raw[:, :1]), raw[:, 1:]], dim=1)
-            base = (torch.softmax(logits, dim=1) * fills).sum(dim=1, keepdim=True)
+            weights = torch.softmax(logits, dim=1)
+            base = (weights * fills).sum(dim=1, keepdim=True)
             raw = raw[:, 0:1]
         depth = self._depth(raw, base, unit)
         if not all_outputs:
@@ -178,7 +184,7 @@ class DepthCompletionNet(nn.Module):
         rgb_out = None
         if self.rgb_head is not None:
             rgb_out = torch.sigmoid(self.rgb_head(y)[:, :, :h, :w])
-        return NetOutput(depth, early, rgb_out, base if cfg.residual else None)
+        return NetOutput(depth, early, rgb_out, base if cfg.residual else None, weights)
 
 
 def batch_to_group_norm(module: nn.Module) -> nn.Module:

@@ -309,3 +309,26 @@ def test_a_choice_of_fills_predicts_and_exports(tmp_path, fill):
     torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
     parity = export_and_check(path, tmp_path / "choice.onnx", 48, 64)
     assert parity["ok"]
+
+
+@pytest.mark.parametrize("fill", ["nearest|joint_bilateral", "nearest|telea|joint_bilateral"])
+def test_the_native_fill_of_a_choice_mixes_the_full_size_fills_by_its_weights(tmp_path, fill):
+    """On a resized frame with ``native_fill``, a pair or choice whose head picks its second
+    fill everywhere (no correction) returns that fill made at the frame's own size, not the
+    fills' mean plus a blurred move toward it."""
+    from model.completers import check_fill, fill_depth
+
+    cfg = ModelConfig(width=0.25, fill=fill, inputs=("rgb", "depth", "mask", "spread"))
+    net = DepthCompletionNet(cfg)
+    with torch.no_grad():
+        net.head.weight.zero_()
+        net.head.bias.zero_()
+        net.head.bias[1] = 50.0  # the pair's gate at +1; the choice's second logit
+    path = tmp_path / "pick.pt"
+    torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
+    path = _with_pixel_scale(path, tmp_path, 64)
+    rgb, _, raw = toy_view(np.random.default_rng(5), 128, 96)
+    want = fill_depth(check_fill(fill)[1], rgb, raw)
+    for flip in (False, True):
+        got = NetworkCompleter(path, "cpu", native_fill=True, flip=flip).complete(rgb, raw, None)
+        np.testing.assert_allclose(got, want, atol=1e-5, rtol=0)
