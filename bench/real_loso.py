@@ -157,8 +157,8 @@ def per_frame_lines(rows: list[dict], by_frame: list[dict]) -> list[str]:
         "",
         "## Per frame",
         "",
-        "Against the row's best classical completer on each frame (`bench/real_placements.py`"
-        " lays one mask at several placements: one frame each).",
+        "Each scored frame against the completer that is the row's best classical, pooled "
+        "(with `bench/real_placements.py`'s sets: one frame per placement of a mask).",
         "",
         "| set | sensor | best classical | frames | network at or below it "
         "| network / it, min-median-max |",

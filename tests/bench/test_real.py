@@ -211,3 +211,12 @@ def test_fill_distance_bins_every_hole_pixel_and_enlarging_makes_far_holes(tmp_p
     assert sum(pixels[4][lab] for lab in far) > sum(pixels[1].get(lab, 0) for lab in far)
     with pytest.raises(ValueError, match="--enlarge must be at least 1"):
         fill_distance.main(["--data", str(data), "--enlarge", "0.5"])
+    # --moved: each frame under other frames' holes, moved: more scored pixels than its own
+    o = tmp_path / "moved"
+    assert fill_distance.main(["--data", str(data), "--moved", "3", "--out", str(o)]) == 0
+    body = json.loads((o / "fill_distance.json").read_text())
+    assert body["meta"]["frames"] == 3 * 2  # 2 val frames, 3 draws each
+    moved = sum(r["pixels"] for r in body["rows"] if r["method"] == "nearest")
+    assert moved > 0 and "moved (3 draws a frame)" in (o / "fill_distance.md").read_text()
+    with pytest.raises(ValueError, match="--moved"):
+        fill_distance.main(["--data", str(data), "--moved", "2", "--enlarge", "2"])
