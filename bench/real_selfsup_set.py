@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -118,7 +119,7 @@ def write_selfsup_set(
     sensors: list[str],
     out: Path,
     fx: float,
-    hide: list[Path] = (),
+    hide: Sequence[Path] = (),
     hide_seen_m: float | None = None,
 ) -> int:
     """Write the frames of ``imported/<sensor>`` for each of ``sensors`` to ``out``; returns
@@ -141,20 +142,15 @@ def write_selfsup_set(
     )  # fmt: skip
     n = 0
     for name in sensors:
-        frames = {
-            f"{f.record.scene}__{f.record.view}".replace("/", "_"): f  # hole_transfer's scene
-            for f in iter_frames(imported / name, on_error=report_broken_frame)
-        }
-        for key, f in frames.items():
-            if key in truth and truth[key].shape != f.depth_raw.shape:
-                raise ValueError(
-                    f"{' '.join(map(str, hide))}: frame {key} is {truth[key].shape}, its frame in "
-                    f"{imported / name} {f.depth_raw.shape}: not the frames it was made from"
-                )
+        frames = iter_frames(imported / name, on_error=report_broken_frame)
         seen = {}
-        if hide_seen_m is not None:
-            seen = seen_elsewhere(frames, {k: truth[k] for k in frames if k in truth}, hide_seen_m)
-        for key, f in frames.items():
+        if hide_seen_m is not None:  # needs every frame of the dataset at once
+            posed = {_key(f): _checked(f, truth, hide, imported / name) for f in frames}
+            mine = {k: truth[k] for k in posed if k in truth}
+            seen = seen_elsewhere(posed, mine, hide_seen_m)
+            frames = posed.values()
+        for f in frames:
+            key = _key(_checked(f, truth, hide, imported / name))
             # a dataset of several scenes keeps them apart; one named as the dataset, as is
             scene = name if f.record.scene == name else f"{name}__{f.record.scene}"
             if writer.has(f"{scene}/{f.record.view}"):
@@ -189,7 +185,23 @@ def write_selfsup_set(
     return n
 
 
-def _hidden_note(hide: list[Path], hide_seen_m: float | None) -> str:
+def _key(f: Frame) -> str:
+    """A frame's name in the scoring sets: ``<scene>__<view>``, as hole transfer names it."""
+    return f"{f.record.scene}__{f.record.view}".replace("/", "_")
+
+
+def _checked(f: Frame, truth: dict[str, np.ndarray], hide: Sequence[Path], root: Path) -> Frame:
+    """``f``, after checking that the scoring sets' frame of its name has its size."""
+    t = truth.get(_key(f))
+    if t is not None and t.shape != f.depth_raw.shape:
+        raise ValueError(
+            f"{' '.join(map(str, hide))}: frame {_key(f)} is {t.shape}, its frame in {root} "
+            f"{f.depth_raw.shape}: not the frames it was made from"
+        )
+    return f
+
+
+def _hidden_note(hide: Sequence[Path], hide_seen_m: float | None) -> str:
     note = f"pixels scored by {' '.join(map(str, hide))}"
     if hide_seen_m is not None:
         note += f", and those seeing them from its other frames (within {hide_seen_m} m)"

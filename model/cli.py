@@ -161,8 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--native-fill",
         action="store_true",
         help="on a resized frame, add the network's correction to the fill made at the "
-        "frame's own resolution (slower: a full-size joint bilateral); default: its whole "
-        "output is resized back",
+        "frame's own resolution (a choice of fills: the full-size fills mixed by its "
+        "weights; slower: the fills at full size); default: its whole output is resized back",
     )
     pr.add_argument(
         "--depth-resize",
