@@ -10,13 +10,12 @@ metres of the truth there): first with only the scored pixels removed (``--hide`
 the pixels that see them removed as well (``--hide-seen``, :func:`bench.real_selfsup_set.
 seen_elsewhere`). Written independently of ``seen_elsewhere`` (no dilation, one depth): an
 after-share above 0 means a network tuned on the set could see a scored point. Writes
-``hidden_check.json``.
+``hidden_check.json`` and ``hidden_check.md``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -24,6 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
+from bench.machine import run_meta  # noqa: E402
+from bench.real import write_results  # noqa: E402
 from bench.real_selfsup_set import scored_truth, seen_elsewhere  # noqa: E402
 from realdata.frames import Frame, iter_frames, report_broken_frame  # noqa: E402
 
@@ -86,15 +87,25 @@ def main(argv: list[str] | None = None) -> int:
             "measured_share": round(float(valid.mean()), 4),
             "kept_share": round(float((valid & ~scored[k] & ~seen[k]).mean()), 4),
         })  # fmt: skip
-    args.out.mkdir(parents=True, exist_ok=True)
-    meta = {"frames": str(args.frames), "hide": [str(p) for p in args.hide], "tol_m": args.tol}
-    (args.out / "hidden_check.json").write_text(json.dumps({**meta, "rows": rows}, indent=1))
-    print("| frame | scored px | shown, --hide | shown, --hide-seen | kept of measured |")
-    print("|---|---:|---:|---:|---:|")
+    meta = run_meta("bench/real_hidden_check.py", argv, frames=str(args.frames),
+                    hide=[str(p) for p in args.hide], tol_m=args.tol)  # fmt: skip
+    lines = [
+        "# What a posed frame shows of another's scored pixels",
+        "",
+        f"`{meta['command']}`",
+        "",
+        "Share of each frame's scored pixels whose point a measured pixel of another frame "
+        f"shows (nearest pixel, within {args.tol} m of the truth), with the scored pixels "
+        "removed (`--hide`) and with the pixels that see them removed too (`--hide-seen`).",
+        "",
+        "| frame | scored px | shown, --hide | shown, --hide-seen | kept of measured |",
+        "|---|---:|---:|---:|---:|",
+    ]
     for r in rows:
         kept = f"{r['kept_share']:.3f} of {r['measured_share']:.3f}"
-        print(f"| {r['frame']} | {r['scored_px']} | {r['shown_hide']:.1%} | "
-              f"{r['shown_hide_seen']:.2%} | {kept} |")  # fmt: skip
+        lines.append(f"| {r['frame']} | {r['scored_px']} | {r['shown_hide']:.1%} | "
+                     f"{r['shown_hide_seen']:.2%} | {kept} |")  # fmt: skip
+    write_results(args.out, "hidden_check", {"meta": meta, "rows": rows}, "\n".join(lines) + "\n")
     return 0
 
 

@@ -127,5 +127,26 @@ def test_hide_seen_removes_the_pixels_that_see_a_scored_point_from_another_frame
     a = {f.record.view: f for f in iter_frames(tmp_path / "f")}["0"]
     assert (a.depth_raw[30:40, 40:60] == 0).all()
     assert (a.depth_raw[:28] > 0).all() and (a.depth_raw[42:] > 0).all()
+    # bench/real_hidden_check.py, written apart from seen_elsewhere, agrees: the second frame
+    # shows the first's scored points until --hide-seen removes them
+    import json
+
+    from bench import real_hidden_check
+
+    argv = [
+        "--frames",
+        str(imported / "cam"),
+        "--hide",
+        str(transfer),
+        "--out",
+        str(tmp_path / "c"),
+    ]
+    assert real_hidden_check.main(argv) == 0
+    rows = {
+        r["frame"]: r
+        for r in json.loads((tmp_path / "c" / "hidden_check.json").read_text())["rows"]
+    }
+    assert rows["cam__0"]["shown_hide"] > 0.4 and rows["cam__0"]["shown_hide_seen"] == 0.0
+    assert rows["cam__1"]["scored_px"] == 0
     with pytest.raises(ValueError, match="needs hide"):
         write_selfsup_set(imported, ["cam"], tmp_path / "x", fx, hide_seen_m=0.02)
