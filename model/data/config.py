@@ -61,8 +61,9 @@ class SourceConfig:
     """A YAML file of ``synth.artifacts.parametric.ParametricConfig`` (e.g. from ``synth
     tune``) for ``redegrade``; "" = the parameters the dataset was made with (dataset.json)."""
     transfer_holes: float | None = None
-    """This source's share (0-1) of training samples given another of its frames' holes
-    (:attr:`AugmentConfig.transfer_holes`); None = ``data.augment.transfer_holes``. With 1.0
+    """This source's share (0-1) of training samples given another of its frames' holes (a
+    source of one frame: its own, moved; :attr:`AugmentConfig.transfer_holes`); None =
+    ``data.augment.transfer_holes``. With 1.0
     and ``depth_gt`` set to the measurement itself, real captures without ground truth train
     by hole transfer: the loss sees the sensor's own depth under holes moved from its other
     frames."""
