@@ -27,6 +27,7 @@ from bench.machine import run_meta  # noqa: E402
 from bench.real import write_results  # noqa: E402
 from bench.real_selfsup_set import scored_truth, seen_elsewhere  # noqa: E402
 from realdata.frames import Frame, iter_frames, report_broken_frame  # noqa: E402
+from realdata.hole_transfer import frame_key  # noqa: E402
 
 
 def shown_share(frames: dict[str, Frame], truth: dict[str, np.ndarray],
@@ -66,10 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tol", type=float, default=0.02, help="metres")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
-    frames = {
-        f"{f.record.scene}__{f.record.view}".replace("/", "_"): f
-        for f in iter_frames(args.frames, on_error=report_broken_frame)
-    }
+    frames = {frame_key(f): f for f in iter_frames(args.frames, on_error=report_broken_frame)}
     truth = {k: t for k, t in scored_truth(args.hide).items() if k in frames}
     scored = {k: truth[k] > 0 if k in truth else np.zeros(f.depth_raw.shape, bool)
               for k, f in frames.items()}  # fmt: skip

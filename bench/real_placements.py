@@ -28,22 +28,18 @@ import numpy as np  # noqa: E402
 
 from bench.real_set import MASK_BOX  # noqa: E402
 from realdata.frames import iter_frames, report_broken_frame  # noqa: E402
-from realdata.hole_transfer import HoleMask, hole_mask, write_transfer_dataset  # noqa: E402
+from realdata.hole_transfer import (  # noqa: E402
+    HoleMask,
+    hole_mask,
+    moved_holes,
+    write_transfer_dataset,
+)
 
 
 def placements(holes: np.ndarray, n: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """``n`` (H, W) bool placements of ``holes``: itself, then mirrored (each axis with
-    probability 1/2) and shifted circularly by a uniform random amount."""
-    out = [holes]
-    h, w = holes.shape
-    for _ in range(n - 1):
-        m = holes
-        if rng.random() < 0.5:
-            m = m[:, ::-1]
-        if rng.random() < 0.5:
-            m = m[::-1]
-        out.append(np.roll(m, (int(rng.integers(h)), int(rng.integers(w))), axis=(0, 1)))
-    return out
+    """``n`` (H, W) bool placements of ``holes``: itself, then
+    :func:`realdata.hole_transfer.moved_holes` of it."""
+    return [holes] + [moved_holes(holes, rng) for _ in range(n - 1)]
 
 
 def write_placements(

@@ -41,6 +41,7 @@ import numpy as np  # noqa: E402
 from model.inference import resize_frame  # noqa: E402
 from realdata.camera import CameraInfo, backproject  # noqa: E402
 from realdata.frames import DatasetWriter, Frame, iter_frames, report_broken_frame  # noqa: E402
+from realdata.hole_transfer import frame_key  # noqa: E402
 
 PILE_FX = 230.0
 """Focal length (px) of the pile renders the shipped network is trained on."""
@@ -60,7 +61,7 @@ def scored_truth(sets: list[Path]) -> dict[str, np.ndarray]:
         for f in iter_frames(root, on_error=report_broken_frame):
             rec = f.record
             hole_transfer = rec.view.startswith("holes_") and "__" in rec.scene
-            key = rec.scene if hole_transfer else f"{rec.scene}__{rec.view}".replace("/", "_")
+            key = rec.scene if hole_transfer else frame_key(f)
             truth = np.where((f.depth_gt > 0) & ~(f.depth_raw > 0), f.depth_gt, 0.0)
             if key in out:
                 if out[key].shape != truth.shape:
@@ -145,12 +146,12 @@ def write_selfsup_set(
         frames = iter_frames(imported / name, on_error=report_broken_frame)
         seen = {}
         if hide_seen_m is not None:  # needs every frame of the dataset at once
-            posed = {_key(f): _checked(f, truth, hide, imported / name) for f in frames}
+            posed = {frame_key(f): _checked(f, truth, hide, imported / name) for f in frames}
             mine = {k: truth[k] for k in posed if k in truth}
             seen = seen_elsewhere(posed, mine, hide_seen_m)
             frames = posed.values()
         for f in frames:
-            key = _key(_checked(f, truth, hide, imported / name))
+            key = frame_key(_checked(f, truth, hide, imported / name))
             # a dataset of several scenes keeps them apart; one named as the dataset, as is
             scene = name if f.record.scene == name else f"{name}__{f.record.scene}"
             if writer.has(f"{scene}/{f.record.view}"):
@@ -185,17 +186,12 @@ def write_selfsup_set(
     return n
 
 
-def _key(f: Frame) -> str:
-    """A frame's name in the scoring sets: ``<scene>__<view>``, as hole transfer names it."""
-    return f"{f.record.scene}__{f.record.view}".replace("/", "_")
-
-
 def _checked(f: Frame, truth: dict[str, np.ndarray], hide: Sequence[Path], root: Path) -> Frame:
     """``f``, after checking that the scoring sets' frame of its name has its size."""
-    t = truth.get(_key(f))
+    t = truth.get(frame_key(f))
     if t is not None and t.shape != f.depth_raw.shape:
         raise ValueError(
-            f"{' '.join(map(str, hide))}: frame {_key(f)} is {t.shape}, its frame in {root} "
+            f"{' '.join(map(str, hide))}: frame {frame_key(f)} is {t.shape}, its frame in {root} "
             f"{f.depth_raw.shape}: not the frames it was made from"
         )
     return f

@@ -55,6 +55,23 @@ def hole_mask(depth_m: np.ndarray, box: tuple[int, int, int, int] | None = None)
     return holes
 
 
+def frame_key(frame: Frame) -> str:
+    """``<scene>__<view>``: the scene a hole-transfer dataset gives the frame its holes are
+    laid on (``/`` as ``_``)."""
+    return f"{frame.record.scene}__{frame.record.view}".replace("/", "_")
+
+
+def moved_holes(holes: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(H, W) bool ``holes`` mirrored (each axis with probability 1/2) and shifted circularly
+    by a uniform random amount: the same mask at another place of the frame."""
+    h, w = holes.shape
+    if rng.random() < 0.5:
+        holes = holes[:, ::-1]
+    if rng.random() < 0.5:
+        holes = holes[::-1]
+    return np.roll(holes, (int(rng.integers(h)), int(rng.integers(w))), axis=(0, 1))
+
+
 def transfer_holes(depth_m: np.ndarray, holes: np.ndarray) -> np.ndarray:
     """``depth_m`` (H, W) metres with the pixels of ``holes`` (h, w) bool set to 0; the mask
     is resized to (H, W) by nearest neighbour (its aspect ratio should be close)."""
@@ -101,7 +118,7 @@ def write_transfer_dataset(
     for sensor, frame in targets:
         valid = frame.depth_raw > 0
         aspect = frame.depth_raw.shape[1] / frame.depth_raw.shape[0]
-        scene = f"{frame.record.scene}__{frame.record.view}".replace("/", "_")
+        scene = frame_key(frame)
         for mask in masks:
             if mask.sensor == sensor:
                 continue

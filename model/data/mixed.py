@@ -25,6 +25,7 @@ from realdata.frames import (
     report_broken_frame,
     scene_objects,
 )
+from realdata.hole_transfer import moved_holes
 from realdata.splits import split_scenes
 
 
@@ -265,11 +266,7 @@ class MixedDataset(torch.utils.data.Dataset):
         h, w = sample["depth_raw"].shape[1:]
         if holes.shape != (h, w):
             holes = cv2.resize(holes.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
-        if rng.random() < 0.5:
-            holes = holes[:, ::-1]
-        if rng.random() < 0.5:
-            holes = holes[::-1]
-        holes = np.roll(holes, (int(rng.integers(h)), int(rng.integers(w))), axis=(0, 1))
+        holes = moved_holes(holes, rng)
         keep = torch.from_numpy(np.ascontiguousarray(~holes.astype(bool)))[None]
         out = {k: v for k, v in sample.items() if k != "fill"}
         out["depth_raw"] = sample["depth_raw"] * keep
