@@ -143,15 +143,17 @@ def write_selfsup_set(
     )  # fmt: skip
     n = 0
     for name in sensors:
-        frames = iter_frames(imported / name, on_error=report_broken_frame)
+        frames = (
+            _checked(f, truth, hide, imported / name)
+            for f in iter_frames(imported / name, on_error=report_broken_frame)
+        )
         seen = {}
         if hide_seen_m is not None:  # needs every frame of the dataset at once
-            posed = {frame_key(f): _checked(f, truth, hide, imported / name) for f in frames}
-            mine = {k: truth[k] for k in posed if k in truth}
-            seen = seen_elsewhere(posed, mine, hide_seen_m)
+            posed = {frame_key(f): f for f in frames}
+            seen = seen_elsewhere(posed, {k: truth[k] for k in posed if k in truth}, hide_seen_m)
             frames = posed.values()
         for f in frames:
-            key = frame_key(_checked(f, truth, hide, imported / name))
+            key = frame_key(f)
             # a dataset of several scenes keeps them apart; one named as the dataset, as is
             scene = name if f.record.scene == name else f"{name}__{f.record.scene}"
             if writer.has(f"{scene}/{f.record.view}"):

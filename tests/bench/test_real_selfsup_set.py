@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
+from bench import real_hidden_check
 from bench.real_selfsup_set import write_selfsup_set
 from model.data import SourceConfig
 from model.data.mixed import MixedDataset
@@ -129,10 +132,6 @@ def test_hide_seen_removes_the_pixels_that_see_a_scored_point_from_another_frame
     assert (a.depth_raw[:28] > 0).all() and (a.depth_raw[42:] > 0).all()
     # bench/real_hidden_check.py, written apart from seen_elsewhere, agrees: the second frame
     # shows the first's scored points until --hide-seen removes them
-    import json
-
-    from bench import real_hidden_check
-
     argv = [
         "--frames",
         str(imported / "cam"),
