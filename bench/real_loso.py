@@ -71,15 +71,20 @@ def run(
     device: str,
     by_frame: list[dict] | None = None,
     native_fill: bool = False,
+    working_width: int | None = None,
 ) -> list[dict]:
     """One row per (set, sensor, method) of the sensors with a checkpoint: pooled MAE; with
     ``by_frame`` a list, one row per frame and method is appended to it too (``frame``: the
     frame's id). ``native_fill``: the networks' correction and choice resized back onto their
-    fills made at the frame's size (:class:`model.inference.NetworkCompleter`)."""
+    fills made at the frame's size (:class:`model.inference.NetworkCompleter`);
+    ``working_width``: the width in pixels the networks run at instead of their checkpoint's
+    pixel scale (``model predict --working-width``; 0 = each frame's own)."""
     by_sensor = held_out_sensors(sets / "imported", list(checkpoints))
     completers = {m: get_completer(m) for m in CLASSICAL}
     nets = {
-        name: NetworkCompleter(c, device, keep_valid=True, native_fill=native_fill)
+        name: NetworkCompleter(
+            c, device, keep_valid=True, native_fill=native_fill, working_width=working_width
+        )
         for name, c in checkpoints.items()
     }
     acc: dict[tuple, list[float]] = defaultdict(lambda: [0.0, 0])
@@ -186,11 +191,15 @@ def main(argv: list[str] | None = None) -> int:
         "--native-fill", action="store_true",
         help="the networks' correction and choice resized back onto full-size fills",
     )  # fmt: skip
+    ap.add_argument(
+        "--working-width", type=int, default=None, metavar="PX",
+        help="the networks run at this width (0: each frame's own) instead of their pixel scale",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     by_frame: list[dict] = []
     ckpts = parse_checkpoints(args.checkpoints)
-    rows = run(args.sets, ckpts, args.device, by_frame, args.native_fill)
+    rows = run(args.sets, ckpts, args.device, by_frame, args.native_fill, args.working_width)
     if not rows:
         print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
         return 2

@@ -61,14 +61,18 @@ def frame_key(frame: Frame) -> str:
     return f"{frame.record.scene}__{frame.record.view}".replace("/", "_")
 
 
-def moved_holes(holes: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def moved_holes(holes: np.ndarray, rng: np.random.Generator, shift: bool = True) -> np.ndarray:
     """(H, W) bool ``holes`` mirrored (each axis with probability 1/2) and shifted circularly
-    by a uniform random amount: the same mask at another place of the frame."""
+    by a uniform random amount: the same mask at another place of the frame. ``shift`` False:
+    mirrored only, so holes along the image's borders (a stereo camera's band at one side, a
+    depth-to-colour registration border) stay along its borders."""
     h, w = holes.shape
     if rng.random() < 0.5:
         holes = holes[:, ::-1]
     if rng.random() < 0.5:
         holes = holes[::-1]
+    if not shift:
+        return np.ascontiguousarray(holes)
     return np.roll(holes, (int(rng.integers(h)), int(rng.integers(w))), axis=(0, 1))
 
 

@@ -7,7 +7,8 @@
 # when its output is there, so a killed run goes on where it stopped.
 #   REAL=runs/real PILE=runs/pile60 OUT=runs/loso docs/experiments/real_loso.sh
 # HELD="sevenscenes d435" runs and scores only those held-out sensors (every sensor's frames
-# but each one's still train the run that holds it out); SEED=1 trains with another seed.
+# but each one's still train the run that holds it out); SEED=1 trains with another seed;
+# EXTRA="data.augment.transfer_in_place=0.5" adds overrides to every fine-tune.
 set -euo pipefail
 REAL=${REAL:-runs/real}
 OUT=${OUT:-runs/loso}
@@ -15,6 +16,7 @@ PILE=${PILE:-runs/pile60}
 RESULTS=${RESULTS:-docs/experiments/real_loso}
 BIN=.venv/bin
 SEED=${SEED:-0}
+read -r -a EXTRA <<< "${EXTRA:-}"
 SENSORS=(sevenscenes d435 sun tum nyu redwood d415 kinect_v2 arkit)
 read -r -a HELD <<< "${HELD:-${SENSORS[*]}}"
 for held in "${HELD[@]}"; do
@@ -26,7 +28,7 @@ for held in "${HELD[@]}"; do
   sources+=" {path: $OUT/sets/$held, domain: real, weight: 0.5, val_weight: 0.0, transfer_holes: 1.0}]"
   if [ ! -f "$OUT/$held/checkpoints/best.pt" ] || [ ! -f "$OUT/$held/done" ]; then
     "$BIN/model" train --config docs/experiments/finetune_choice3_loso.yaml --out "$OUT/$held" \
-      --device cpu --set tensorboard=false seed="$SEED" "$sources"
+      --device cpu --set tensorboard=false seed="$SEED" "$sources" ${EXTRA[@]+"${EXTRA[@]}"}
     touch "$OUT/$held/done"
   fi
 done

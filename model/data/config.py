@@ -137,6 +137,12 @@ class AugmentConfig:
     laid over its own before the crop; its fill is then made anew. Such holes do not follow the
     scene's geometry, as in hole-transfer validation of real sensors
     (:mod:`realdata.hole_transfer`), where holes learned only at metal edges do not hold."""
+    transfer_in_place: float = 0.0
+    """Probability in [0, 1] that transferred holes (:attr:`transfer_holes`, or a source's own)
+    are only mirrored, not shifted: holes along a camera's image borders (the band a stereo
+    camera cannot match at one side, a registration border) then stay along the borders, as
+    they come off the camera and as hole transfer scores them; shifted, they cross the frame.
+    0 draws no extra random number (earlier runs repeat exactly)."""
 
     def __post_init__(self) -> None:
         ch, cw = self.crop_hw
@@ -153,6 +159,8 @@ class AugmentConfig:
             raise ValueError(f"focus_part_holes must be in [0, 1], got {self.focus_part_holes}")
         if not 0.0 <= self.transfer_holes <= 1.0:
             raise ValueError(f"transfer_holes must be in [0, 1], got {self.transfer_holes}")
+        if not 0.0 <= self.transfer_in_place <= 1.0:
+            raise ValueError(f"transfer_in_place must be in [0, 1], got {self.transfer_in_place}")
 
 
 @dataclass(frozen=True)

@@ -250,7 +250,8 @@ class MixedDataset(torch.utils.data.Dataset):
     def _transferred_holes(self, i: int, sample: dict, rng: np.random.Generator) -> dict:
         """``sample`` with the holes of another frame of its source laid over its own (see
         :attr:`AugmentConfig.transfer_holes`), without ``fill``; a source of one frame lends
-        it its own holes, moved (one real frame of a camera still trains by hole transfer)."""
+        it its own holes, moved (one real frame of a camera still trains by hole transfer);
+        with :attr:`AugmentConfig.transfer_in_place`, some are only mirrored."""
         si = self._entries[i].source
         if self._by_source is None:  # entries never change after construction
             self._by_source = {}
@@ -266,7 +267,8 @@ class MixedDataset(torch.utils.data.Dataset):
         h, w = sample["depth_raw"].shape[1:]
         if holes.shape != (h, w):
             holes = cv2.resize(holes.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
-        holes = moved_holes(holes, rng)
+        in_place = self.augment.transfer_in_place if self.augment is not None else 0.0
+        holes = moved_holes(holes, rng, shift=not (in_place > 0 and rng.random() < in_place))
         keep = torch.from_numpy(np.ascontiguousarray(~holes.astype(bool)))[None]
         out = {k: v for k, v in sample.items() if k != "fill"}
         out["depth_raw"] = sample["depth_raw"] * keep

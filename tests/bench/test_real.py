@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from bench import real, real_paths
+from model.inference import NetworkCompleter
 from model.network import DepthCompletionNet, ModelConfig
 from realdata.config import to_dict
 from realdata.toy import make_toy_dataset
@@ -183,6 +184,16 @@ def test_loso_bench_scores_each_sensor_by_its_own_checkpoint_only(tmp_path, caps
     pooled = sum(r["mae_mm"] * r["pixels"] for r in net) / sum(r["pixels"] for r in net)
     np.testing.assert_allclose(pooled, mine["mae_mm"], rtol=1e-6)
     assert "## Per frame" in md and "| transfer | A |" in md.split("## Per frame")[1]
+    # --working-width 0: the network at each frame's own size (its checkpoint's: half of it)
+    native = tmp_path / "native"
+    assert real_loso.main([*argv[:-1], str(native), "--working-width", "0"]) == 0
+    rows0 = json.loads((native / "real_loso.json").read_text())["rows"]
+    mine0 = next(r for r in rows0 if r["method"] == real.NETWORK)
+    assert mine0["mae_mm"] != mine["mae_mm"]
+    net0 = NetworkCompleter(ckpt, "cpu", keep_valid=True, working_width=0)
+    _, f, mask, _ = next(x for x in real.scored_frames(sets) if x[3] == "A")
+    want = np.abs(net0.complete(f.rgb, f.depth_raw, f.camera)[mask] - f.depth_gt[mask]).mean()
+    np.testing.assert_allclose(mine0["mae_mm"], want * 1000, rtol=1e-4)
     with pytest.raises(FileNotFoundError, match=r"imported/c: no frames\.jsonl"):
         real_loso.main(["--sets", str(sets), "--checkpoints", f"c={ckpt}"])
     with pytest.raises(ValueError, match="expected NAME=CHECKPOINT"):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -459,6 +460,35 @@ def test_transferred_holes_add_another_frames_holes_and_refill(sources):
     assert gained > 0.01 * len(plain) * plain[0]["depth_raw"].numel()
     with pytest.raises(ValueError, match="transfer_holes"):
         AugmentConfig(transfer_holes=1.5)
+
+
+def test_transferred_holes_in_place_are_another_frames_holes_mirrored_only(sources):
+    """``transfer_in_place`` 1: the holes a sample gains are those of another frame of its
+    source, mirrored at most (no shift), so a band at an image border stays at a border; at 0
+    the samples are those of a run without the option (no extra random number drawn)."""
+    src = sources[:1]
+    aug = AugmentConfig(hflip=False, transfer_holes=1.0)
+    ds = MixedDataset(src, "train", augment=replace(aug, transfer_in_place=1.0))
+    base = MixedDataset(src, "train", augment=aug)
+    zero = MixedDataset(src, "train", augment=replace(aug, transfer_in_place=0.0))
+    others = [(ds.base_sample(j)["depth_raw"][0] <= 0).numpy() for j in range(len(ds))]
+    gained = 0
+    for i in range(len(ds)):
+        own = (ds.base_sample(i)["depth_raw"][0] <= 0).numpy()
+        got = (ds[(i, 5 + i)]["depth_raw"][0] <= 0).numpy()
+        mirrors = [
+            m[::a, ::b] | own
+            for j, m in enumerate(others)
+            if j != i
+            for a in (1, -1)
+            for b in (1, -1)
+        ]
+        assert any(np.array_equal(got, m) for m in mirrors), i
+        assert all(torch.equal(v, zero[(i, 5 + i)][k]) for k, v in base[(i, 5 + i)].items()), i
+        gained += int((got & ~own).sum())
+    assert gained > 0.01 * len(ds) * own.size
+    with pytest.raises(ValueError, match="transfer_in_place"):
+        AugmentConfig(transfer_in_place=2.0)
 
 
 def test_a_sources_own_transfer_share_overrides_the_augmentations(sources):

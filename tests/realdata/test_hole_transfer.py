@@ -52,3 +52,20 @@ def test_transfer_dataset_pairs_sensors_by_aspect(tmp_path):
     again = write_transfer_dataset([("a", a), ("b", b), ("c", c)], masks, tmp_path / "t")
     assert [e["frame"] for e in again] == [e["frame"] for e in report]  # resumes, no duplicates
     assert len(list(iter_frames(tmp_path / "t"))) == 2
+
+
+def test_holes_moved_without_shift_keep_a_border_band_along_a_border():
+    """A stereo camera's band at the left side: shifted it lands inside the frame on most
+    draws; mirrored only, it is the band at the left or the right side, every draw."""
+    from realdata.hole_transfer import moved_holes
+
+    holes = np.zeros((30, 40), bool)
+    holes[:, :6] = True
+    bands = [holes, holes[:, ::-1]]
+    rng = np.random.default_rng(0)
+    kept = [moved_holes(holes, rng, shift=False) for _ in range(20)]
+    assert all(any(np.array_equal(k, b) for b in bands) for k in kept)
+    assert {bool(k[0, 0]) for k in kept} == {True, False}  # both sides drawn
+    shifted = [moved_holes(holes, rng) for _ in range(20)]
+    assert sum(not any(np.array_equal(s, b) for b in bands) for s in shifted) >= 15
+    assert all(s.sum() == holes.sum() for s in kept + shifted)
