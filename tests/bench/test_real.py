@@ -145,18 +145,24 @@ def _with_sensor(root, models):
             cam.write_text(json.dumps(body))
 
 
-def test_loso_bench_scores_each_sensor_by_its_own_checkpoint_only(tmp_path, capsys):
-    import pytest
-
-    from bench import real_loso
-
+def _two_sensor_sets(tmp_path):
+    """A transfer set of sensors A and B, their imported datasets ``a`` and ``b``, and a tiny
+    checkpoint trained at half the frames' width."""
     sets = tmp_path / "sets"
     make_toy_dataset(sets / "transfer", scenes=2, views=1, w=64, h=48)
     _with_sensor(sets / "transfer", ["A", "B"])
     for name, model in [("a", "A"), ("b", "B")]:
         make_toy_dataset(sets / "imported" / name, scenes=1, views=1, w=64, h=48)
         _with_sensor(sets / "imported" / name, [model])
-    ckpt = _tiny_checkpoint(tmp_path / "net.pt", train_width=32)
+    return sets, _tiny_checkpoint(tmp_path / "net.pt", train_width=32)
+
+
+def test_loso_bench_scores_each_sensor_by_its_own_checkpoint_only(tmp_path, capsys):
+    import pytest
+
+    from bench import real_loso
+
+    sets, ckpt = _two_sensor_sets(tmp_path)
     out = tmp_path / "out"
     argv = ["--sets", str(sets), "--checkpoints", f"a={ckpt}", "--out", str(out)]
     assert real_loso.main(argv) == 0
@@ -198,6 +204,32 @@ def test_loso_bench_scores_each_sensor_by_its_own_checkpoint_only(tmp_path, caps
         real_loso.main(["--sets", str(sets), "--checkpoints", f"c={ckpt}"])
     with pytest.raises(ValueError, match="expected NAME=CHECKPOINT"):
         real_loso.main(["--sets", str(sets), "--checkpoints", str(ckpt)])
+
+
+def test_border_bench_splits_each_rows_pixels_into_border_and_interior_holes(tmp_path):
+    from bench import real_border, real_loso
+
+    d = np.ones((20, 30), np.float32)
+    d[:, :4] = 0  # a band at the left side
+    d[8:12, 14:18] = 0  # a hole inside
+    d[0, 20] = 0  # a pixel on the top row
+    b = real_border.border_holes(d)
+    assert b[:, :4].all() and b[0, 20] and not b[8:12, 14:18].any() and b.sum() == 81
+    sets, ckpt = _two_sensor_sets(tmp_path)
+    args = ["--sets", str(sets), "--checkpoints", f"a={ckpt}", "--out"]
+    assert real_border.main([*args, str(tmp_path / "border")]) == 0
+    assert real_loso.main([*args, str(tmp_path / "loso")]) == 0
+    parts = json.loads((tmp_path / "border" / "real_border.json").read_text())["rows"]
+    pooled = json.loads((tmp_path / "loso" / "real_loso.json").read_text())["rows"]
+    assert {r["sensor"] for r in parts} == {"A"} and {r["region"] for r in parts} == {
+        "border",
+        "interior",
+    }
+    for row in pooled:
+        mine = [r for r in parts if r["method"] == row["method"]]
+        assert sum(r["pixels"] for r in mine) == row["pixels"]
+        total = sum(r["mae_mm"] * r["pixels"] for r in mine if r["pixels"])
+        np.testing.assert_allclose(total / row["pixels"], row["mae_mm"], rtol=1e-5)
 
 
 def test_fill_distance_bins_every_hole_pixel_and_enlarging_makes_far_holes(tmp_path):
