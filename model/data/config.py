@@ -142,7 +142,9 @@ class AugmentConfig:
     are only mirrored, not shifted: holes along a camera's image borders (the band a stereo
     camera cannot match at one side, a registration border) then stay along the borders, as
     they come off the camera and as hole transfer scores them; shifted, they cross the frame.
-    0 draws no extra random number (earlier runs repeat exactly)."""
+    A source of one frame lends it its own holes, so those kept in place and mirrored on
+    neither axis (a quarter of them) add none. 0 draws no extra random number (earlier runs
+    repeat exactly)."""
 
     def __post_init__(self) -> None:
         ch, cw = self.crop_hw
