@@ -8,7 +8,9 @@
 #   REAL=runs/real PILE=runs/pile60 OUT=runs/loso docs/experiments/real_loso.sh
 # HELD="sevenscenes d435" runs and scores only those held-out sensors (every sensor's frames
 # but each one's still train the run that holds it out); SEED=1 trains with another seed;
-# EXTRA="data.augment.transfer_in_place=0.5" adds overrides to every fine-tune.
+# EXTRA="data.augment.transfer_in_place=0.5" adds overrides to every fine-tune;
+# PILE_DEGRADE=docs/experiments/parametric_view_bounds.yaml re-degrades the pile with that
+# artifact model (the pile source's redegrade_config).
 set -euo pipefail
 REAL=${REAL:-runs/real}
 OUT=${OUT:-runs/loso}
@@ -16,6 +18,7 @@ PILE=${PILE:-runs/pile60}
 RESULTS=${RESULTS:-docs/experiments/real_loso}
 BIN=.venv/bin
 SEED=${SEED:-0}
+PILE_DEGRADE=${PILE_DEGRADE:+, redegrade_config: $PILE_DEGRADE}
 read -r -a EXTRA <<< "${EXTRA:-}"
 SENSORS=(sevenscenes d435 sun tum nyu redwood d415 kinect_v2 arkit)
 read -r -a HELD <<< "${HELD:-${SENSORS[*]}}"
@@ -24,7 +27,7 @@ for held in "${HELD[@]}"; do
   for s in "${SENSORS[@]}"; do [ "$s" = "$held" ] || others+=("$s"); done
   "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "${others[@]}" \
     --out "$OUT/sets/$held"
-  sources="data.sources=[{path: $PILE, domain: synthetic, redegrade: true},"
+  sources="data.sources=[{path: $PILE, domain: synthetic, redegrade: true$PILE_DEGRADE},"
   sources+=" {path: $OUT/sets/$held, domain: real, weight: 0.5, val_weight: 0.0, transfer_holes: 1.0}]"
   if [ ! -f "$OUT/$held/checkpoints/best.pt" ] || [ ! -f "$OUT/$held/done" ]; then
     "$BIN/model" train --config docs/experiments/finetune_choice3_loso.yaml --out "$OUT/$held" \

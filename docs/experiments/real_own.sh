@@ -7,6 +7,8 @@
 # (bench/real_selfsup_set.py --hide --hide-seen; docs/experiments/finetune_own_frames.yaml),
 # then scored on that sensor (bench/real_loso.py, last.pt). Resumable like real_loso.sh.
 #   INIT=runs/loso OUT=runs/own SEED=0 HELD="d435 sevenscenes" docs/experiments/real_own.sh
+# EXTRA="data.augment.transfer_in_place=1.0" adds overrides to every fine-tune and
+# PILE_DEGRADE=Y re-degrades the pile with artifact model Y (as real_loso.sh).
 set -euo pipefail
 REAL=${REAL:-runs/real}
 INIT=${INIT:-runs/loso}
@@ -15,16 +17,18 @@ PILE=${PILE:-runs/pile60}
 RESULTS=${RESULTS:-docs/experiments/real_own/seed0}
 BIN=.venv/bin
 SEED=${SEED:-0}
+PILE_DEGRADE=${PILE_DEGRADE:+, redegrade_config: $PILE_DEGRADE}
+read -r -a EXTRA <<< "${EXTRA:-}"
 read -r -a HELD <<< "${HELD:-d435 sevenscenes}"
 for held in "${HELD[@]}"; do
   "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "$held" \
     --hide "$REAL/transfer" "$REAL/sevenscenes_fused" --hide-seen 0.02 --out "$OUT/sets/$held"
-  sources="data.sources=[{path: $PILE, domain: synthetic, redegrade: true},"
+  sources="data.sources=[{path: $PILE, domain: synthetic, redegrade: true$PILE_DEGRADE},"
   sources+=" {path: $OUT/sets/$held, domain: real, weight: 1.0, val_weight: 0.0, transfer_holes: 1.0}]"
   if [ ! -f "$OUT/$held/checkpoints/last.pt" ] || [ ! -f "$OUT/$held/done" ]; then
     "$BIN/model" train --config docs/experiments/finetune_own_frames.yaml --out "$OUT/$held" \
       --device cpu --set tensorboard=false seed="$SEED" \
-      init_from="$INIT/$held/checkpoints/best.pt" "$sources"
+      init_from="$INIT/$held/checkpoints/best.pt" "$sources" ${EXTRA[@]+"${EXTRA[@]}"}
     touch "$OUT/$held/done"
   fi
 done

@@ -4,7 +4,9 @@ Effects, in the order applied (each a field of :class:`ParametricConfig`, with i
 
 1. range limits: no depth nearer than ``min_depth_m`` or farther than ``max_depth_m``;
 2. occlusion: pixels the left or right IR imager or the projector cannot see (the true depth
-   reprojected into each with a z-test) are holes;
+   reprojected into each with a z-test) are holes; optionally (``stereo_view_bounds``) also
+   those whose surface falls outside either imager's image: the unmatched band at the left
+   of a RealSense depth image, about ``fx * B / z`` pixels wide;
 3. holes along depth discontinuities (the matcher's window straddles an occlusion boundary),
    a band of spatially varying width, and flying pixels just outside it: depths between the
    two sides of the edge;
@@ -49,6 +51,11 @@ class ParametricConfig:
     """Farthest reported depth, metres."""
     stereo_occlusion: bool = True
     """Holes where the left or the right IR imager cannot see the surface."""
+    stereo_view_bounds: bool = False
+    """Holes where a pixel's surface falls outside the left or the right IR imager's image
+    (imagers of the output's intrinsics): the band at the left of a RealSense depth image
+    that the right imager does not see, ``fx * B / z`` pixels wide (about 26 px of 320 at
+    0.5 m for the D415). Off by default, so datasets made before re-degrade as they were."""
     projector_occlusion: bool = True
     """Holes where the projector's dots cannot reach the surface (its shadow)."""
     occlusion_tolerance_px: float = 0.5
@@ -223,6 +230,19 @@ def occluded(depth: np.ndarray, intr: Intrinsics, offset_x_m: float, tol_px: flo
         prv = np.concatenate([np.full((up.shape[0], 1), -np.inf, np.float32), earlier[:, :-1]], 1)
         hidden = up < prv - tol_px
     return hidden & valid
+
+
+def out_of_view(depth: np.ndarray, intr: Intrinsics, offset_x_m: float) -> np.ndarray:
+    """(H, W) bool: pixels whose surface a viewer displaced by ``offset_x_m`` along the
+    camera's x axis (same orientation and intrinsics) sees outside its image: its column
+    ``u' = u - fx * offset / z`` is left of the first pixel's edge or right of the last's.
+    Pixels without depth are never out of view."""
+    valid = depth > 0
+    if offset_x_m == 0 or not valid.any():
+        return np.zeros(depth.shape, bool)
+    u = np.arange(depth.shape[1], dtype=np.float32)[None, :]
+    up = u - intr.fx * offset_x_m / np.where(valid, depth, np.float32(1.0))
+    return valid & ((up < -0.5) | (up > depth.shape[1] - 0.5))
 
 
 def dropout_probability(
@@ -413,6 +433,9 @@ def degrade(
         if side:
             far = max(side, key=abs)
             lost |= occluded(depth, intr, far, cfg.occlusion_tolerance_px)
+    if cfg.stereo_view_bounds:
+        for offset in (sensor.ir_left_m[0], sensor.ir_left_m[0] + sensor.baseline_m):
+            lost |= out_of_view(depth, intr, offset)
     holes, flying = edge_holes(depth, cfg, rng)
     lost |= holes
     p = dropout_probability(passes, sensor, cfg, step=3 if w >= 480 else 2 if w >= 320 else 1)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -44,6 +46,22 @@ def test_noise_on_a_flat_wall_grows_as_z_squared_per_formula():
         measured = float(out[valid].std())
         assert measured == pytest.approx(expected, rel=0.2), (z, measured, expected)
         assert abs(float(out[valid].mean()) - z) < 3 * expected
+
+
+def test_view_bounds_cut_a_band_at_the_left_as_wide_as_the_right_imagers_disparity():
+    quiet = ParametricConfig(edge_band_px=0.0, disparity_noise_px=0.0, blob_noise_px=0.0)
+    cfg = dataclasses.replace(quiet, stereo_view_bounds=True)
+    big = D415_COLOR.resized(320, 180)
+    sensor = _sensor(big)
+    for z in (0.4, 0.8):
+        wall = _passes(np.full((180, 320), z))
+        assert (degrade(wall, sensor, quiet, np.random.default_rng(0)) > 0).all()
+        out = degrade(wall, sensor, cfg, np.random.default_rng(0))
+        # Right imager at ir_left + baseline along x: pixel u lands at u - fx * x / z.
+        expected = big.fx * (sensor.ir_left_m[0] + sensor.baseline_m) / z
+        width = int((out == 0).all(axis=0).sum())
+        assert (out[:, :width] == 0).all() and (out[:, width:] > 0).all()
+        assert abs(width - expected) <= 1.0, (z, width, expected)
 
 
 def test_holes_lie_along_depth_discontinuities():

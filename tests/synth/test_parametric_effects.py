@@ -86,6 +86,7 @@ CASES = [
     ("flying_pixel_fraction", 0.0, 1.0, far_errors, True, {"edge_band_px": 1.0}),
     ("stereo_occlusion", False, True, all_holes, True, {"occlusion_tolerance_px": 0.0}),
     ("projector_occlusion", False, True, all_holes, True, {"occlusion_tolerance_px": 0.0}),
+    ("stereo_view_bounds", False, True, all_holes, True, {}),
     ("occlusion_tolerance_px", 0.0, 3.0, all_holes, False, {"stereo_occlusion": True}),
     ("specular_dropout", 0.0, 1.0, metal_holes, True, {}),
     ("specular_lobe_deg", 2.0, 25.0, metal_holes, True, {"specular_dropout": 0.9}),
