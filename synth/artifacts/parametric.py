@@ -54,8 +54,9 @@ class ParametricConfig:
     stereo_view_bounds: bool = False
     """Holes where a pixel's surface falls outside the left or the right IR imager's image
     (imagers of the output's intrinsics): the band at the left of a RealSense depth image
-    that the right imager does not see, ``fx * B / z`` pixels wide (about 26 px of 320 at
-    0.5 m for the D415). Off by default, so datasets made before re-degrade as they were."""
+    that the right imager does not see, ``fx * B / z`` pixels wide in the left imager's
+    frame, ``fx * (x_left + B) / z`` in the colour camera's (the D415 at 320 px wide and
+    0.5 m: about 32 px). Off by default, so datasets made before re-degrade as they were."""
     projector_occlusion: bool = True
     """Holes where the projector's dots cannot reach the surface (its shadow)."""
     occlusion_tolerance_px: float = 0.5
