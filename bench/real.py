@@ -14,10 +14,17 @@ and in the other three ways :class:`model.inference.NetworkCompleter` offers (co
 frame's own resolution; ``nearest``, the depth resized by nearest neighbour); each frame's
 time is measured in the same run as the classical fills.
 
+``--tuned NAME DATASET=CKPT ...`` (repeatable) adds a method ``NAME``: a network per sensor
+(``DATASET`` of ``imported/``), scored on that sensor's frames only, e.g. each camera's
+network tuned on its own frames with the scored pixels removed (``docs/experiments/
+real_own.sh``), as a user tunes the network to their camera; ``real.md`` then compares each
+against the best classical completer row by row.
+
 Writes ``real.json`` (rows ``{"sensor", "frame", "region", "method", "mae_mm"}`` with the
-frame's ``seconds`` and scored ``pixels``), ``real_meta.json``, ``real.md`` (MAE per sensor,
-pooled over the frame's pixels, and the times of the 1280x720 D435 frame) and, from the D415
-frame's own holes, ``docs/real_d415.png`` (RGB, measured depth, joint bilateral, network).
+frame's ``seconds`` and scored ``pixels``, and a tuned row's ``checkpoint``),
+``real_meta.json``, ``real.md`` (MAE per sensor, pooled over the frame's pixels, and the times
+of the 1280x720 D435 frame) and, from the D415 frame's own holes, ``docs/real_d415.png`` (RGB,
+measured depth, joint bilateral, network).
 """
 
 from __future__ import annotations
@@ -96,7 +103,64 @@ def scored_frames(sets: Path) -> Iterator[tuple[str, Frame, np.ndarray, str]]:
             yield set_name, f, mask, sensor_of(f, set_name)
 
 
-def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[dict], dict]:
+def parse_checkpoints(items: list[str], flag: str = "--checkpoints") -> dict[str, Path]:
+    """``["d435=B.pt", ...]`` -> ``{"d435": Path("B.pt")}``; a malformed or repeated name raises
+    (naming ``flag``)."""
+    out: dict[str, Path] = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"{flag} {item!r}: expected NAME=CHECKPOINT")
+        if name in out:
+            raise ValueError(f"{flag}: {name!r} given twice")
+        out[name] = Path(path)
+    return out
+
+
+def held_out_sensors(imported: Path, names: list[str]) -> dict[str, str]:
+    """Sensor (``bench/real.py``'s :func:`sensor_of`) -> dataset name, for each of ``names``
+    in ``imported``; a dataset not there, or two of them of one sensor, raises naming it."""
+    out: dict[str, str] = {}
+    for name in names:
+        root = imported / name
+        if not (root / "frames.jsonl").is_file():
+            raise FileNotFoundError(f"{root}: no frames.jsonl (run bench/real_set.py first)")
+        first = next(iter_frames(root, on_error=report_broken_frame), None)
+        if first is None:
+            raise ValueError(f"{root}: no readable frame to say its sensor")
+        sensor = sensor_of(first, name)
+        if sensor in out:
+            raise ValueError(f"{root}: sensor {sensor!r} is also {out[sensor]!r}'s")
+        out[sensor] = name
+    return out
+
+
+def parse_tuned(groups: list[list[str]]) -> dict[str, dict[str, Path]]:
+    """``--tuned NAME DATASET=CKPT ...`` (repeatable) -> ``{NAME: {DATASET: CKPT}}``; a name
+    that is a method already, given twice, or without checkpoints raises."""
+    out: dict[str, dict[str, Path]] = {}
+    for group in groups:
+        name, *items = group
+        if name in (*CLASSICAL, *NETWORK_PATHS, FILL_PATH) or name in out or "=" in name:
+            raise ValueError(f"--tuned {name!r}: a new method name first, then DATASET=CHECKPOINT")
+        if not items:
+            raise ValueError(f"--tuned {name}: no DATASET=CHECKPOINT after the name")
+        out[name] = parse_checkpoints(items, f"--tuned {name}")
+    return out
+
+
+def run(
+    sets: Path,
+    checkpoint: Path,
+    device: str,
+    threads: int,
+    tuned: dict[str, dict[str, Path]] | None = None,
+) -> tuple[list[dict], dict]:
+    """The rows of ``real.json`` and the run's meta. ``tuned``: method name -> {dataset of
+    ``sets/imported`` -> checkpoint}, a network per sensor (e.g. tuned to that camera: the
+    leave-one-sensor-out run that never saw it, tuned on its own frames with the scored
+    pixels removed, ``docs/experiments/real_own.sh``), scored on that sensor's frames only,
+    through the default path, and timed like the others."""
     torch.set_num_threads(threads)
     completers = {m: get_completer(m) for m in CLASSICAL}
     nets = {
@@ -105,11 +169,19 @@ def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[d
     }
     net = nets[NETWORK]
     nets[FILL_PATH] = FillThroughPath(checkpoint, device, keep_valid=True)
+    per_sensor: dict[str, dict[str, tuple[Path, NetworkCompleter]]] = {}
+    for name, ckpts in (tuned or {}).items():
+        by_sensor = held_out_sensors(sets / "imported", list(ckpts))
+        per_sensor[name] = {
+            s: (ckpts[d], NetworkCompleter(ckpts[d], device, keep_valid=True))
+            for s, d in by_sensor.items()
+        }
     rows: list[dict] = []
     figure: dict = {}
     for set_name, f, mask, sensor in scored_frames(sets):
         preds = {}
-        for name, c in [*completers.items(), *nets.items()]:
+        mine = [(n, by[sensor][1]) for n, by in per_sensor.items() if sensor in by]
+        for name, c in [*completers.items(), *nets.items(), *mine]:
             t0 = time.perf_counter()
             preds[name] = c.complete(f.rgb, f.depth_raw, f.camera)
             dt = time.perf_counter() - t0
@@ -125,6 +197,11 @@ def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[d
                     "pixels": int(mask.sum()),
                     "seconds": round(dt, 4),
                     "size": [f.rgb.shape[1], f.rgb.shape[0]],
+                    **(
+                        {"checkpoint": str(per_sensor[name][sensor][0])}
+                        if name in per_sensor
+                        else {}
+                    ),
                 }
             )
         print(f"{set_name}/{f.record.id} ({sensor}): done", file=sys.stderr, flush=True)
@@ -142,6 +219,7 @@ def run(sets: Path, checkpoint: Path, device: str, threads: int) -> tuple[list[d
         "threads": torch.get_num_threads(),
         "torch": torch.__version__,
         "checkpoint": str(checkpoint),
+        "tuned": {n: {d: str(c) for d, c in ck.items()} for n, ck in (tuned or {}).items()},
         "network_scale": net.train_fx
         and {"train_fx": net.train_fx, "train_width": net.train_width},
         "figure": figure,
@@ -214,6 +292,7 @@ def markdown(rows: list[dict], meta: dict) -> str:
             row = f"| {s} | {frames} | " + " | ".join(cells) + f" | {ratio:.2f} | {own:.2f} |"
             lines.append(row)
         lines.append("")
+    lines += tuned_lines(rows, list(meta.get("tuned") or {}))
     big = [r for r in rows if r["size"] == [1280, 720]]
     if big:
         t = defaultdict(list)
@@ -231,6 +310,50 @@ def markdown(rows: list[dict], meta: dict) -> str:
         ]
         lines.append("")
     return "\n".join(lines)
+
+
+def tuned_lines(rows: list[dict], names: list[str]) -> list[str]:
+    """The per-sensor networks (``--tuned``) against the best classical completer and the
+    network, on each (set, sensor) row that has one; **bold** = at or below the best
+    classical; then, per name, on how many of its rows."""
+    if not names:
+        return []
+    head = " | ".join(names)
+    lines = [
+        "## Networks tuned to each sensor (`--tuned`)",
+        "",
+        "Each scored on its sensor's frames only (checkpoints in `real_meta.json`), through "
+        "the default path; MAE in mm as above.",
+        "",
+        f"| set | sensor | best classical | network | {head} |",
+        "|---|---|---|---:|" + "---:|" * len(names),
+    ]
+    reached: dict[str, list[int]] = {n: [0, 0] for n in names}
+    for set_name in SETS:
+        q = pooled([r for r in rows if r["set"] == set_name])
+        for s in sorted({k[0] for k in q if k[1] in names}):
+            best_m = min((m for m in CLASSICAL if (s, m) in q), key=lambda m: q[(s, m)])
+            best = q[(s, best_m)]
+            cells = []
+            for n in names:
+                if (s, n) not in q:
+                    cells.append("")
+                    continue
+                ok = q[(s, n)] <= best
+                reached[n][0] += ok
+                reached[n][1] += 1
+                cells.append(f"**{q[(s, n)]:.2f}**" if ok else f"{q[(s, n)]:.2f}")
+            net = f"{q[(s, NETWORK)]:.2f}" if (s, NETWORK) in q else ""
+            lines.append(
+                f"| {set_name} | {s} | {best:.2f} ({best_m}) | {net} | " + " | ".join(cells) + " |"
+            )
+    lines.append("")
+    lines += [
+        f"- `{n}`: at or below the best classical on {k} of {m} rows"
+        for n, (k, m) in reached.items()
+    ]
+    lines.append("")
+    return lines
 
 
 def d415_figure(fig: dict, path: Path) -> None:
@@ -254,13 +377,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sets", type=Path, required=True, help="bench/real_set.py's --out")
     ap.add_argument("--checkpoint", type=Path, required=True)
+    ap.add_argument(
+        "--tuned", nargs="+", action="append", default=[], metavar="NAME DATASET=CHECKPOINT",
+        help="a method NAME scored with a network per sensor (repeatable), e.g. tuned to it",
+    )  # fmt: skip
     ap.add_argument("--out", type=Path, default=Path("bench/results"))
     ap.add_argument("--figure", type=Path, default=Path("docs/real_d415.png"))
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
     before = [round(x, 2) for x in os.getloadavg()]
-    rows, meta = run(args.sets, args.checkpoint, args.device, args.threads)
+    tuned = parse_tuned(args.tuned)
+    rows, meta = run(args.sets, args.checkpoint, args.device, args.threads, tuned)
     if not rows:
         print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
         return 2

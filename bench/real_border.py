@@ -29,8 +29,14 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.machine import run_meta  # noqa: E402
-from bench.real import CLASSICAL, NETWORK, scored_frames, write_results  # noqa: E402
-from bench.real_loso import held_out_sensors, parse_checkpoints  # noqa: E402
+from bench.real import (  # noqa: E402
+    CLASSICAL,
+    NETWORK,
+    held_out_sensors,
+    parse_checkpoints,
+    scored_frames,
+    write_results,
+)
 from model.completers import get_completer  # noqa: E402
 from model.inference import NetworkCompleter  # noqa: E402
 

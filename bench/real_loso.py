@@ -28,41 +28,16 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.machine import run_meta  # noqa: E402
-from bench.real import CLASSICAL, NETWORK, scored_frames, sensor_of, write_results  # noqa: E402
+from bench.real import (  # noqa: E402
+    CLASSICAL,
+    NETWORK,
+    held_out_sensors,
+    parse_checkpoints,
+    scored_frames,
+    write_results,
+)
 from model.completers import get_completer  # noqa: E402
 from model.inference import NetworkCompleter  # noqa: E402
-from realdata.frames import iter_frames, report_broken_frame  # noqa: E402
-
-
-def parse_checkpoints(items: list[str]) -> dict[str, Path]:
-    """``["d435=B.pt", ...]`` -> ``{"d435": Path("B.pt")}``; a malformed or repeated name raises."""
-    out: dict[str, Path] = {}
-    for item in items:
-        name, sep, path = item.partition("=")
-        if not sep or not name or not path:
-            raise ValueError(f"--checkpoints {item!r}: expected NAME=CHECKPOINT")
-        if name in out:
-            raise ValueError(f"--checkpoints: {name!r} given twice")
-        out[name] = Path(path)
-    return out
-
-
-def held_out_sensors(imported: Path, names: list[str]) -> dict[str, str]:
-    """Sensor (``bench/real.py``'s :func:`sensor_of`) -> dataset name, for each of ``names``
-    in ``imported``; a dataset not there, or two of them of one sensor, raises naming it."""
-    out: dict[str, str] = {}
-    for name in names:
-        root = imported / name
-        if not (root / "frames.jsonl").is_file():
-            raise FileNotFoundError(f"{root}: no frames.jsonl (run bench/real_set.py first)")
-        first = next(iter_frames(root, on_error=report_broken_frame), None)
-        if first is None:
-            raise ValueError(f"{root}: no readable frame to say its sensor")
-        sensor = sensor_of(first, name)
-        if sensor in out:
-            raise ValueError(f"{root}: sensor {sensor!r} is also {out[sensor]!r}'s")
-        out[sensor] = name
-    return out
 
 
 def run(

@@ -157,6 +157,41 @@ def _two_sensor_sets(tmp_path):
     return sets, _tiny_checkpoint(tmp_path / "net.pt", train_width=32)
 
 
+def test_real_bench_scores_a_tuned_network_on_its_own_sensor_only(tmp_path):
+    sets, ckpt = _two_sensor_sets(tmp_path)
+    other = tmp_path / "other.pt"
+    c = torch.load(ckpt, weights_only=False)
+    c["model"] = {k: v + 0.01 if v.is_floating_point() else v for k, v in c["model"].items()}
+    torch.save(c, other)  # another network: its rows must differ from the shipped one's
+    out = tmp_path / "out"
+    argv = ["--sets", str(sets), "--checkpoint", str(ckpt), "--out", str(out)]
+    assert real.main([*argv, "--tuned", "own", f"a={other}"]) == 0
+    rows = json.loads((out / "real.json").read_text())
+    own = [r for r in rows if r["method"] == "own"]
+    assert own and {r["sensor"] for r in own} == {"A"}  # B has no tuned network
+    assert {r["checkpoint"] for r in own} == {str(other)}
+    want = NetworkCompleter(other, "cpu", keep_valid=True)
+    for r in own:
+        _, f, mask, _ = next(x for x in real.scored_frames(sets) if x[1].record.id == r["frame"])
+        err = np.abs(want.complete(f.rgb, f.depth_raw, f.camera)[mask] - f.depth_gt[mask])
+        np.testing.assert_allclose(r["mae_mm"], err.mean() * 1000, rtol=1e-5)
+        shipped = next(x for x in rows if x["frame"] == r["frame"] and x["method"] == "network")
+        assert shipped["mae_mm"] != r["mae_mm"]
+    q = real.pooled([r for r in rows if r["set"] == "transfer"])
+    best = min(q[("A", m)] for m in real.CLASSICAL)
+    md = (out / "real.md").read_text().split("## Networks tuned to each sensor")[1]
+    k = int(q[("A", "own")] <= best)
+    assert f"`own`: at or below the best classical on {k} of 1 rows" in md
+    assert "| transfer | B |" not in md
+    meta = json.loads((out / "real_meta.json").read_text())
+    assert meta["tuned"] == {"own": {"a": str(other)}}
+    for bad, match in [(["network", f"a={other}"], "a new method name"), (["own"], "no DATASET")]:
+        with pytest.raises(ValueError, match=match):
+            real.main([*argv, "--tuned", *bad])
+    with pytest.raises(ValueError, match="--tuned own: 'a' given twice"):
+        real.main([*argv, "--tuned", "own", f"a={other}", f"a={ckpt}"])
+
+
 def test_loso_bench_scores_each_sensor_by_its_own_checkpoint_only(tmp_path, capsys):
     import pytest
 
