@@ -9,6 +9,8 @@
 #   INIT=runs/loso OUT=runs/own SEED=0 HELD="d435 sevenscenes" docs/experiments/real_own.sh
 # EXTRA="data.augment.transfer_in_place=1.0" adds overrides to every fine-tune and
 # PILE_DEGRADE=Y re-degrades the pile with artifact model Y (as real_loso.sh).
+# OTHERS=W keeps the left-out run's real frames of the other sensors (INIT/sets/<sensor>, made
+# by real_loso.sh) in the mix at weight W, as domain real_others, beside the own frames.
 set -euo pipefail
 REAL=${REAL:-runs/real}
 INIT=${INIT:-runs/loso}
@@ -24,7 +26,12 @@ for held in "${HELD[@]}"; do
   "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "$held" \
     --hide "$REAL/transfer" "$REAL/sevenscenes_fused" --hide-seen 0.02 --out "$OUT/sets/$held"
   sources="data.sources=[{path: $PILE, domain: synthetic, redegrade: true$PILE_DEGRADE},"
-  sources+=" {path: $OUT/sets/$held, domain: real, weight: 1.0, val_weight: 0.0, transfer_holes: 1.0}]"
+  sources+=" {path: $OUT/sets/$held, domain: real, weight: 1.0, val_weight: 0.0, transfer_holes: 1.0}"
+  if [ -n "${OTHERS:-}" ]; then
+    sources+=", {path: $INIT/sets/$held, domain: real_others, weight: $OTHERS, val_weight: 0.0,"
+    sources+=" transfer_holes: 1.0}"
+  fi
+  sources+="]"
   if [ ! -f "$OUT/$held/checkpoints/last.pt" ] || [ ! -f "$OUT/$held/done" ]; then
     "$BIN/model" train --config docs/experiments/finetune_own_frames.yaml --out "$OUT/$held" \
       --device cpu --set tensorboard=false seed="$SEED" \
