@@ -169,18 +169,17 @@ def run(
     }
     net = nets[NETWORK]
     nets[FILL_PATH] = FillThroughPath(checkpoint, device, keep_valid=True)
-    per_sensor: dict[str, dict[str, tuple[Path, NetworkCompleter]]] = {}
+    per_sensor: dict[str, dict[str, NetworkCompleter]] = {}
     for name, ckpts in (tuned or {}).items():
         by_sensor = held_out_sensors(sets / "imported", list(ckpts))
         per_sensor[name] = {
-            s: (ckpts[d], NetworkCompleter(ckpts[d], device, keep_valid=True))
-            for s, d in by_sensor.items()
+            s: NetworkCompleter(ckpts[d], device, keep_valid=True) for s, d in by_sensor.items()
         }
     rows: list[dict] = []
     figure: dict = {}
     for set_name, f, mask, sensor in scored_frames(sets):
         preds = {}
-        mine = [(n, by[sensor][1]) for n, by in per_sensor.items() if sensor in by]
+        mine = [(n, by[sensor]) for n, by in per_sensor.items() if sensor in by]
         for name, c in [*completers.items(), *nets.items(), *mine]:
             t0 = time.perf_counter()
             preds[name] = c.complete(f.rgb, f.depth_raw, f.camera)
@@ -197,11 +196,7 @@ def run(
                     "pixels": int(mask.sum()),
                     "seconds": round(dt, 4),
                     "size": [f.rgb.shape[1], f.rgb.shape[0]],
-                    **(
-                        {"checkpoint": str(per_sensor[name][sensor][0])}
-                        if name in per_sensor
-                        else {}
-                    ),
+                    **({"checkpoint": str(c.checkpoint)} if name in per_sensor else {}),
                 }
             )
         print(f"{set_name}/{f.record.id} ({sensor}): done", file=sys.stderr, flush=True)
