@@ -10,7 +10,8 @@
 # EXTRA="data.augment.transfer_in_place=1.0" adds overrides to every fine-tune and
 # PILE_DEGRADE=Y re-degrades the pile with artifact model Y (as real_loso.sh).
 # OTHERS=W keeps the left-out run's real frames of the other sensors (INIT/sets/<sensor>, made
-# by real_loso.sh) in the mix at weight W, as domain real_others, beside the own frames.
+# by real_loso.sh) in the mix at weight W, as domain real_others, beside the own frames;
+# PILE_WEIGHT=P gives the pile weight P (default 1), e.g. 1.5 with OTHERS=0.5 keeps its share 1/2.
 set -euo pipefail
 REAL=${REAL:-runs/real}
 INIT=${INIT:-runs/loso}
@@ -20,12 +21,13 @@ RESULTS=${RESULTS:-docs/experiments/real_own/seed0}
 BIN=.venv/bin
 SEED=${SEED:-0}
 PILE_DEGRADE=${PILE_DEGRADE:+, redegrade_config: $PILE_DEGRADE}
+PILE_WEIGHT=${PILE_WEIGHT:-1.0}
 read -r -a EXTRA <<< "${EXTRA:-}"
 read -r -a HELD <<< "${HELD:-d435 sevenscenes}"
 for held in "${HELD[@]}"; do
   "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "$held" \
     --hide "$REAL/transfer" "$REAL/sevenscenes_fused" --hide-seen 0.02 --out "$OUT/sets/$held"
-  sources="data.sources=[{path: $PILE, domain: synthetic, redegrade: true$PILE_DEGRADE},"
+  sources="data.sources=[{path: $PILE, domain: synthetic, weight: $PILE_WEIGHT, redegrade: true$PILE_DEGRADE},"
   sources+=" {path: $OUT/sets/$held, domain: real, weight: 1.0, val_weight: 0.0, transfer_holes: 1.0}"
   if [ -n "${OTHERS:-}" ]; then
     sources+=", {path: $INIT/sets/$held, domain: real_others, weight: $OTHERS, val_weight: 0.0,"
