@@ -27,7 +27,8 @@ read -r -a HELD <<< "${HELD:-d435 sevenscenes}"
 for held in "${HELD[@]}"; do
   "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "$held" \
     --hide "$REAL/transfer" "$REAL/sevenscenes_fused" --hide-seen 0.02 --out "$OUT/sets/$held"
-  sources="data.sources=[{path: $PILE, domain: synthetic, weight: $PILE_WEIGHT, redegrade: true$PILE_DEGRADE},"
+  sources="data.sources=[{path: $PILE, domain: synthetic, weight: $PILE_WEIGHT,"
+  sources+=" redegrade: true$PILE_DEGRADE},"
   sources+=" {path: $OUT/sets/$held, domain: real, weight: 1.0, val_weight: 0.0, transfer_holes: 1.0}"
   if [ -n "${OTHERS:-}" ]; then
     sources+=", {path: $INIT/sets/$held, domain: real_others, weight: $OTHERS, val_weight: 0.0,"
