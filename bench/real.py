@@ -23,8 +23,9 @@ against the best classical completer row by row.
 Writes ``real.json`` (rows ``{"sensor", "frame", "region", "method", "mae_mm"}`` with the
 frame's ``seconds`` and scored ``pixels``, and a tuned row's ``checkpoint``),
 ``real_meta.json``, ``real.md`` (MAE per sensor, pooled over the frame's pixels, and the times
-of the 1280x720 D435 frame) and, from the D415 frame's own holes, ``docs/real_d415.png`` (RGB,
-measured depth, joint bilateral, network).
+of the 1280x720 D435 frame: warm, the median of :data:`TIME_REPEATS` calls after the scored
+one, and its first call, ``first_seconds``) and, from the D415 frame's own holes,
+``docs/real_d415.png`` (RGB, measured depth, joint bilateral, network).
 """
 
 from __future__ import annotations
@@ -65,6 +66,22 @@ FILL_PATH = "network_fill"
 """The network's own input fill brought through its default path (resized to its scale by
 area, resized back), no correction: what the network starts from on each frame, so the
 difference to ``network`` is what its correction does there."""
+
+
+TIMED_SIZE = (1280, 720)
+"""(width, height) of the frames timed warm: the scored call, then :data:`TIME_REPEATS` more."""
+TIME_REPEATS = 3
+"""Timed calls after the scored one on a :data:`TIMED_SIZE` frame; their median is its
+``seconds`` (the scored call, its ``first_seconds``, also sets up a network's kernels for
+the size: a per-sensor network sees only its own camera's frames, so its first call there is
+its first at that size, up to a third slower)."""
+
+
+def seconds(completer, f: Frame) -> float:
+    """Seconds of one ``complete`` call of ``completer`` on frame ``f``."""
+    t0 = time.perf_counter()
+    completer.complete(f.rgb, f.depth_raw, f.camera)
+    return time.perf_counter() - t0
 
 
 class FillThroughPath(NetworkCompleter):
@@ -180,10 +197,13 @@ def run(
     for set_name, f, mask, sensor in scored_frames(sets):
         preds = {}
         mine = [(n, by[sensor]) for n, by in per_sensor.items() if sensor in by]
+        timed = tuple(f.rgb.shape[1::-1]) == TIMED_SIZE
         for name, c in [*completers.items(), *nets.items(), *mine]:
             t0 = time.perf_counter()
             preds[name] = c.complete(f.rgb, f.depth_raw, f.camera)
-            dt = time.perf_counter() - t0
+            first = dt = time.perf_counter() - t0
+            if timed:  # warm: what each frame of a camera's stream takes
+                dt = float(np.median([seconds(c, f) for _ in range(TIME_REPEATS)]))
             err = np.abs(preds[name][mask] - f.depth_gt[mask])
             rows.append(
                 {
@@ -195,6 +215,7 @@ def run(
                     "mae_mm": float(err.mean() * 1000),
                     "pixels": int(mask.sum()),
                     "seconds": round(dt, 4),
+                    **({"first_seconds": round(first, 4)} if timed else {}),
                     "size": [f.rgb.shape[1], f.rgb.shape[0]],
                     **({"checkpoint": str(c.checkpoint)} if name in per_sensor else {}),
                 }
@@ -288,20 +309,26 @@ def markdown(rows: list[dict], meta: dict) -> str:
             lines.append(row)
         lines.append("")
     lines += tuned_lines(rows, list(meta.get("tuned") or {}))
-    big = [r for r in rows if r["size"] == [1280, 720]]
+    big = [r for r in rows if r["size"] == list(TIMED_SIZE)]
     if big:
-        t = defaultdict(list)
+        t, t1 = defaultdict(list), defaultdict(list)
         for r in big:
             t[r["method"]].append(r["seconds"])
+            t1[r["method"]].append(r.get("first_seconds", r["seconds"]))
         jb = float(np.median(t["joint_bilateral"]))
         lines += [
             "## Time for a 1280x720 frame (RealSense D435), in the same run",
             "",
-            "| method | seconds (median) | / joint bilateral |",
-            "|---|---:|---:|",
+            f"Seconds: the median of {TIME_REPEATS} calls after the scored one (a camera's "
+            "stream); first call: the scored one, which also sets up a network's kernels "
+            "for the size.",
+            "",
+            "| method | seconds (median) | / joint bilateral | first call (s) |",
+            "|---|---:|---:|---:|",
         ]
         lines += [
-            f"| {m} | {np.median(v):.3f} | {np.median(v) / jb:.2f} |" for m, v in sorted(t.items())
+            f"| {m} | {np.median(v):.3f} | {np.median(v) / jb:.2f} | {np.median(t1[m]):.3f} |"
+            for m, v in sorted(t.items())
         ]
         lines.append("")
     return "\n".join(lines)

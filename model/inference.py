@@ -26,6 +26,7 @@ import torch
 
 from model.checkpoint import build_from_checkpoint, load_checkpoint, resolve_device
 from model.completers import as_depth, fill_depth, fill_stack
+from model.completers.base import resize_depth_area
 from model.data import arrays_to_sample
 from model.network import DepthCompletionNet
 from realdata.camera import CameraInfo
@@ -62,20 +63,6 @@ def run_network(
 
 DEPTH_RESIZE = ("area", "nearest")
 """How :class:`NetworkCompleter` resizes measured depth to the network's scale."""
-
-
-def resize_depth_area(depth: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """(H, W) float32 metres (0 = invalid) resized to ``size`` = (width, height) pixels: each
-    output pixel is the mean of the valid input pixels it overlaps, weighted by the overlap
-    (OpenCV's ``INTER_AREA``), 0 where it overlaps none. Shrinking, holes narrower than an
-    output pixel close and wider ones stay; enlarging, a pixel overlaps one or two input
-    pixels per axis (an integer factor replicates them)."""
-    valid = (depth > 0).astype(np.float32)
-    measured = np.where(depth > 0, depth, 0).astype(np.float32)
-    total = cv2.resize(measured, size, interpolation=cv2.INTER_AREA)
-    count = cv2.resize(valid, size, interpolation=cv2.INTER_AREA)
-    ok = count > 0
-    return np.where(ok, total / np.where(ok, count, 1.0), 0.0).astype(np.float32)
 
 
 def resize_frame(

@@ -31,7 +31,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import torch
@@ -43,6 +43,7 @@ from model.checkpoint import (
     resolve_device,
     save_checkpoint,
 )
+from model.completers import fill_channels
 from model.data import (
     MixedBatchSampler,
     MixedDataset,
@@ -249,9 +250,19 @@ def init_weights(path: str | Path, model_cfg, dev: torch.device) -> dict:
     """The network weights of checkpoint ``path`` (``init_from``), checked to fit ``model_cfg``.
 
     ValueError naming the file when its network is another one than ``model_cfg`` (the keys
-    that differ are listed), FileNotFoundError when it is missing."""
+    that differ are listed), FileNotFoundError when it is missing. The fill may differ when it
+    has as many channels (e.g. ``colorization`` for ``colorization_half`` in a choice): the
+    weights are the same network, fine-tuned onto the new fill (said on stderr)."""
     ckpt = load_checkpoint(path, dev)
     theirs, state = model_config(ckpt, source=str(path))
+    if theirs.fill != model_cfg.fill and fill_channels(theirs.fill) == fill_channels(
+        model_cfg.fill
+    ):
+        print(
+            f"{path}: trained with fill {theirs.fill!r}, fine-tuned with {model_cfg.fill!r}",
+            file=sys.stderr,
+        )
+        theirs = replace(theirs, fill=model_cfg.fill)
     if theirs != model_cfg:
         a, b = to_dict(theirs), to_dict(model_cfg)
         diff = {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}

@@ -10,7 +10,8 @@ Classical completers (each a plain function and a class with ``name`` and ``comp
 - ``telea``: OpenCV Telea inpainting in uint16 millimetres (:func:`telea_fill`);
 - ``ip_basic``: IP-Basic ``fill_in_fast`` of Ku et al. 2018 (:func:`ip_basic_fill`);
 - ``colorization``: Levin et al. colorization fill of the NYU Depth v2 toolbox
-  (:func:`colorization_fill`);
+  (:func:`colorization_fill`); ``colorization_half``: the same solved at half resolution
+  and resized back, a faster fill for networks (not a baseline);
 - ``joint_bilateral``: RGB-guided cross bilateral average, coarse to fine
   (:func:`joint_bilateral_fill`).
 
@@ -25,7 +26,11 @@ from __future__ import annotations
 import numpy as np
 
 from model.completers.base import Completer, as_depth, as_rgb
-from model.completers.colorization import ColorizationFill, colorization_fill
+from model.completers.colorization import (
+    ColorizationFill,
+    HalfScaleColorizationFill,
+    colorization_fill,
+)
 from model.completers.ip_basic import IPBasicFill, ip_basic_fill
 from model.completers.joint_bilateral import JointBilateralFill, joint_bilateral_fill
 from model.completers.simple import NearestFill, RawInput, TeleaFill, nearest_fill, telea_fill
@@ -37,6 +42,7 @@ __all__ = [
     "MAX_CHOICE",
     "ColorizationFill",
     "Completer",
+    "HalfScaleColorizationFill",
     "IPBasicFill",
     "JointBilateralFill",
     "NearestFill",
@@ -65,6 +71,7 @@ COMPLETERS: Registry[type] = Registry(
             TeleaFill,
             IPBasicFill,
             ColorizationFill,
+            HalfScaleColorizationFill,
             JointBilateralFill,
         )
     },
@@ -76,7 +83,15 @@ def get_completer(name: str, **params) -> Completer:
     return COMPLETERS.lookup(name)(**params)
 
 
-FILLS = ("none", "nearest", "telea", "ip_basic", "colorization", "joint_bilateral")
+FILLS = (
+    "none",
+    "nearest",
+    "telea",
+    "ip_basic",
+    "colorization",
+    "colorization_half",
+    "joint_bilateral",
+)
 """Names :func:`fill_depth` accepts: ``none`` (holes stay 0) and the filling completers; two or
 more filling completers joined by ``+`` (e.g. ``nearest+joint_bilateral``) are their mean, two to
 :data:`MAX_CHOICE` joined by ``|`` a choice for a network to make per pixel (a pair ``a|b``,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
+import cv2
 import numpy as np
 
 from realdata.camera import CameraInfo
@@ -45,3 +46,17 @@ def as_rgb(rgb: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     if rgb.dtype != np.uint8:
         raise ValueError(f"rgb: expected dtype uint8, got {rgb.dtype}")
     return rgb
+
+
+def resize_depth_area(depth: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(H, W) float32 metres (0 = invalid) resized to ``size`` = (width, height) pixels: each
+    output pixel is the mean of the valid input pixels it overlaps, weighted by the overlap
+    (OpenCV's ``INTER_AREA``), 0 where it overlaps none. Shrinking, holes narrower than an
+    output pixel close and wider ones stay; enlarging, a pixel overlaps one or two input
+    pixels per axis (an integer factor replicates them)."""
+    valid = (depth > 0).astype(np.float32)
+    measured = np.where(depth > 0, depth, 0).astype(np.float32)
+    total = cv2.resize(measured, size, interpolation=cv2.INTER_AREA)
+    count = cv2.resize(valid, size, interpolation=cv2.INTER_AREA)
+    ok = count > 0
+    return np.where(ok, total / np.where(ok, count, 1.0), 0.0).astype(np.float32)

@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
-from model.completers.base import as_depth, as_rgb
+from model.completers.base import as_depth, as_rgb, resize_depth_area
 from realdata.camera import CameraInfo
 
 _OFFSETS_3X3 = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
@@ -45,7 +45,11 @@ def _colorization_weights(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def colorization_fill(
-    rgb: np.ndarray, depth: np.ndarray, alpha: float = 1.0, tol: float = 1e-3
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    alpha: float = 1.0,
+    tol: float = 1e-3,
+    scale: float = 1.0,
 ) -> np.ndarray:
     """Levin et al. colorization fill, as ``fill_depth_colorization.m`` of the NYU Depth v2
     toolbox (Silberman et al. 2012).
@@ -70,6 +74,11 @@ def colorization_fill(
         depth: (H, W) float metres, 0 = invalid.
         alpha: weight of the measurement at valid pixels (> 0), default 1 as in the toolbox.
         tol: relative truncation of the band of valid unknowns (0 < tol < 1), default 1e-3.
+        scale: solve at this fraction of the resolution (0 < scale <= 1; each side rounded,
+            at least 1 px): RGB resized by area, the depth by :func:`resize_depth_area`, the
+            solution resized back bilinearly into the holes. 1 (default) = the toolbox's fill;
+            0.5 solves a quarter of the unknowns, ~3-4x faster (a different fill, not an
+            approximation within ``tol``: a network given it must be trained with it).
 
     Returns:
         (H, W) float32 metres; valid pixels keep their exact input value, holes are filled.
@@ -81,10 +90,20 @@ def colorization_fill(
         raise ValueError(f"alpha must be positive (the system is singular at 0), got {alpha}")
     if not 0 < tol < 1:
         raise ValueError(f"tol must be in (0, 1), got {tol}")
+    if not 0 < scale <= 1:
+        raise ValueError(f"scale must be in (0, 1], got {scale}")
     valid = depth > 0
     if valid.all() or not valid.any():
         return depth
     h, w = depth.shape
+    if scale != 1:
+        size = (max(1, round(w * scale)), max(1, round(h * scale)))
+        small_rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+        coarse = colorization_fill(small_rgb, resize_depth_area(depth, size), alpha, tol)
+        out = depth.copy()
+        up = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
+        out[~valid] = np.maximum(up[~valid], 0.0)
+        return out
     band = math.ceil(math.log(tol) / math.log(1.0 / (1.0 + alpha)))
     holes = ~valid
     unknown = cv2.dilate(holes.astype(np.uint8), np.ones((2 * band + 1,) * 2, np.uint8)) > 0
@@ -137,11 +156,24 @@ class ColorizationFill:
     Args:
         alpha: weight of the measurement at valid pixels, default 1.0.
         tol: truncation of the solved band, default 1e-3.
+        scale: fraction of the resolution it is solved at, default 1 (the toolbox's).
     """
 
     name: ClassVar[str] = "colorization"
     alpha: float = 1.0
     tol: float = 1e-3
+    scale: float = 1.0
 
     def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
         return colorization_fill(rgb, depth_raw, **asdict(self))
+
+
+@dataclass(frozen=True)
+class HalfScaleColorizationFill(ColorizationFill):
+    """The colorization fill solved at half the resolution and resized back
+    (:func:`colorization_fill` with ``scale`` 0.5): a fill for a network that needs the
+    colorization's look at a third to a quarter of its time (docs/experiments.md, "The
+    colorization at half scale"), not a classical baseline."""
+
+    name: ClassVar[str] = "colorization_half"
+    scale: float = 0.5

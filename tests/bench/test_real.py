@@ -31,13 +31,17 @@ def _tiny_checkpoint(path, train_width):
     return path
 
 
-def test_real_bench_scores_every_method_and_network_path(tmp_path):
+def test_real_bench_scores_every_method_and_network_path(tmp_path, monkeypatch):
     sets = tmp_path / "sets"
     make_toy_dataset(sets / "transfer", scenes=2, views=1, w=64, h=48)
     ckpt = _tiny_checkpoint(tmp_path / "net.pt", train_width=32)  # runs at half the size
     out = tmp_path / "out"
+    monkeypatch.setattr(real, "TIMED_SIZE", (64, 48))  # the toy frames timed warm
     assert real.main(["--sets", str(sets), "--checkpoint", str(ckpt), "--out", str(out)]) == 0
     rows = json.loads((out / "real.json").read_text())
+    assert all(r["seconds"] > 0 and r["first_seconds"] > 0 for r in rows)
+    table = (out / "real.md").read_text().split("## Time for a 1280x720 frame")[1]
+    assert "| first call (s) |" in table and "| joint_bilateral |" in table
     methods = {r["method"] for r in rows}
     assert methods == {*real.CLASSICAL, *real.NETWORK_PATHS, real.FILL_PATH}
     assert {"sensor", "frame", "region", "method", "mae_mm"} <= set(rows[0])

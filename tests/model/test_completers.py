@@ -23,11 +23,27 @@ from model.completers import (
     nearest_fill,
     telea_fill,
 )
+from model.completers.base import resize_depth_area
 from model.network.config import ModelConfig
 
-NAMES = ["input", "nearest", "telea", "ip_basic", "colorization", "joint_bilateral"]
+NAMES = [
+    "input",
+    "nearest",
+    "telea",
+    "ip_basic",
+    "colorization",
+    "colorization_half",
+    "joint_bilateral",
+]
 FILLING = [n for n in NAMES if n != "input"]
-KEEPS_VALID = ["input", "nearest", "telea", "colorization", "joint_bilateral"]
+KEEPS_VALID = [
+    "input",
+    "nearest",
+    "telea",
+    "colorization",
+    "colorization_half",
+    "joint_bilateral",
+]
 
 
 def disks(h: int, w: int, centres_radii) -> np.ndarray:
@@ -117,6 +133,7 @@ PLANE_HOLE_MAE = {
     "telea": 2e-3,
     "ip_basic": 4e-3,
     "colorization": 1e-3,
+    "colorization_half": 1e-3,
     "joint_bilateral": 2e-3,
 }
 
@@ -132,7 +149,7 @@ def test_plane_holes_filled_with_small_error(name, plane_scene):
     assert err.mean() < 0.01 * empty.mean()
 
 
-@pytest.mark.parametrize("name", ["colorization", "joint_bilateral"])
+@pytest.mark.parametrize("name", ["colorization", "colorization_half", "joint_bilateral"])
 def test_rgb_guided_fill_respects_colour_edge(name, step_scene):
     rgb, gt, raw, holes = step_scene
     guided = np.abs(run(name, rgb, raw) - gt)[holes].mean()
@@ -140,6 +157,24 @@ def test_rgb_guided_fill_respects_colour_edge(name, step_scene):
     # Nearest fill takes the right side's 1.0 m for hole columns 28..31 (true 0.8 m).
     assert nearest > 0.04
     assert guided < 0.25 * nearest, (guided, nearest)
+
+
+def test_colorization_at_half_scale_is_the_coarse_solve_resized_back(step_scene):
+    """scale 0.5: the full-scale solve of the area-resized frame, bilinear into the holes."""
+    rgb, _, raw, holes = step_scene
+    h, w = raw.shape
+    half = colorization_fill(rgb, raw, scale=0.5)
+    coarse = colorization_fill(
+        cv2.resize(rgb, (w // 2, h // 2), interpolation=cv2.INTER_AREA),
+        resize_depth_area(raw, (w // 2, h // 2)),
+    )
+    want = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
+    np.testing.assert_allclose(half[holes], want[holes], atol=1e-6)
+    np.testing.assert_array_equal(half[~holes], raw[~holes])
+    assert not np.allclose(half[holes], colorization_fill(rgb, raw)[holes], atol=1e-4)
+    np.testing.assert_array_equal(get_completer("colorization_half").complete(rgb, raw, None), half)
+    with pytest.raises(ValueError, match="scale"):
+        colorization_fill(rgb, raw, scale=0.0)
 
 
 def test_nearest_fill_1d():

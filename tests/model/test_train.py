@@ -326,6 +326,23 @@ def test_init_from_starts_from_a_checkpoints_weights_and_refuses_another_network
     wider = replace(_cfg(1), model=ModelConfig(width=0.5), init_from=ckpt)
     with pytest.raises(ValueError, match=r"last\.pt: init_from holds another network.*width"):
         train(wider, toy_dataset, tmp_path / "wider", device="cpu")
+    # another fill of as many channels: the same network, fine-tuned onto it
+    telea = replace(_cfg(1), model=replace(_cfg(1).model, fill="telea"))
+    train(telea, toy_dataset, tmp_path / "fresh_telea", device="cpu")
+    other_fill = replace(telea, init_from=ckpt)
+    train(other_fill, toy_dataset, tmp_path / "refilled", device="cpu")
+    from model.checkpoint import load_checkpoint
+
+    def weights(run: str) -> torch.Tensor:
+        sd = load_checkpoint(tmp_path / run / "checkpoints" / "last.pt")["model"]
+        return torch.cat([v.flatten().float() for k, v in sorted(sd.items()) if "weight" in k])
+
+    moved, apart = (weights(r) - weights("first") for r in ("refilled", "fresh_telea"))
+    assert moved.norm() < 0.1 * apart.norm()  # one step from first's weights, not fresh ones
+    two = replace(_cfg(1).model, fill="nearest|telea", inputs=("rgb", "depth", "mask", "spread"))
+    pair = replace(other_fill, model=two)
+    with pytest.raises(ValueError, match=r"init_from holds another network.*fill"):
+        train(pair, toy_dataset, tmp_path / "pair", device="cpu")
     missing = replace(_cfg(1), init_from=str(tmp_path / "nowhere.pt"))
     with pytest.raises(FileNotFoundError, match="nowhere.pt: checkpoint not found"):
         train(missing, toy_dataset, tmp_path / "missing", device="cpu")
