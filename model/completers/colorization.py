@@ -171,9 +171,9 @@ class ColorizationFill:
 @dataclass(frozen=True)
 class HalfScaleColorizationFill(ColorizationFill):
     """The colorization fill solved at half the resolution and resized back
-    (:func:`colorization_fill` with ``scale`` 0.5): a fill for a network that needs the
-    colorization's look at a third to a quarter of its time (docs/experiments.md, "The
-    colorization at half scale"), not a classical baseline."""
+    (:func:`colorization_fill` with ``scale`` 0.5): a fill for a network, at about a quarter
+    of the colorization's time, not a classical baseline (docs/experiments.md, "On real
+    sensors: the colorization at half scale": tried for the per-sensor networks, not kept)."""
 
     name: ClassVar[str] = "colorization_half"
     scale: float = 0.5
