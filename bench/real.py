@@ -74,7 +74,7 @@ TIME_REPEATS = 3
 """Timed calls after the scored one on a :data:`TIMED_SIZE` frame; their median is its
 ``seconds`` (the scored call, its ``first_seconds``, also sets up a network's kernels for
 the size: a per-sensor network sees only its own camera's frames, so its first call there is
-its first at that size, up to a third slower)."""
+its first at that size; in the run of 2026-12-24 first calls were 0.8-1.3x the warm ones)."""
 
 
 def seconds(completer, f: Frame) -> float:
