@@ -26,7 +26,7 @@ import torch
 
 from model.checkpoint import build_from_checkpoint, load_checkpoint, resolve_device
 from model.completers import as_depth, fill_depth, fill_stack
-from model.completers.base import resize_depth_area
+from model.completers.base import resize_depth_area, resize_frame  # noqa: F401 (re-exported)
 from model.data import arrays_to_sample
 from model.network import DepthCompletionNet
 from realdata.camera import CameraInfo
@@ -63,21 +63,6 @@ def run_network(
 
 DEPTH_RESIZE = ("area", "nearest")
 """How :class:`NetworkCompleter` resizes measured depth to the network's scale."""
-
-
-def resize_frame(
-    rgb: np.ndarray, depth_raw: np.ndarray, scale: float, depth_resize: str = "area"
-) -> tuple[np.ndarray, np.ndarray]:
-    """(H, W, 3) uint8 and (H, W) float32 metres (0 = invalid) resized by ``scale`` (each side
-    rounded, at least 1 px) as the network's input is: RGB by area (linearly when enlarging),
-    the depth as ``depth_resize`` says (:data:`DEPTH_RESIZE`: :func:`resize_depth_area`, or
-    the pixel nearest each centre)."""
-    h, w = depth_raw.shape
-    size = (max(1, round(w * scale)), max(1, round(h * scale)))
-    small = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
-    if depth_resize == "area":
-        return small, resize_depth_area(depth_raw, size)
-    return small, cv2.resize(depth_raw, size, interpolation=cv2.INTER_NEAREST_EXACT)
 
 
 class NetworkCompleter:

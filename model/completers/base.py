@@ -60,3 +60,18 @@ def resize_depth_area(depth: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     count = cv2.resize(valid, size, interpolation=cv2.INTER_AREA)
     ok = count > 0
     return np.where(ok, total / np.where(ok, count, 1.0), 0.0).astype(np.float32)
+
+
+def resize_frame(
+    rgb: np.ndarray, depth_raw: np.ndarray, scale: float, depth_resize: str = "area"
+) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W, 3) uint8 and (H, W) float32 metres (0 = invalid) resized by ``scale`` (each side
+    rounded, at least 1 px) as the network's input is: RGB by area (linearly when enlarging),
+    the depth as ``depth_resize`` says (``model.inference.DEPTH_RESIZE``:
+    :func:`resize_depth_area`, or the pixel nearest each centre)."""
+    h, w = depth_raw.shape
+    size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    small = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+    if depth_resize == "area":
+        return small, resize_depth_area(depth_raw, size)
+    return small, cv2.resize(depth_raw, size, interpolation=cv2.INTER_NEAREST_EXACT)

@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
-from model.completers.base import as_depth, as_rgb, resize_depth_area
+from model.completers.base import as_depth, as_rgb, resize_frame
 from realdata.camera import CameraInfo
 
 _OFFSETS_3X3 = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
@@ -75,7 +75,7 @@ def colorization_fill(
         alpha: weight of the measurement at valid pixels (> 0), default 1 as in the toolbox.
         tol: relative truncation of the band of valid unknowns (0 < tol < 1), default 1e-3.
         scale: solve at this fraction of the resolution (0 < scale <= 1; each side rounded,
-            at least 1 px): RGB resized by area, the depth by :func:`resize_depth_area`, the
+            at least 1 px): RGB resized by area, the depth by ``resize_depth_area``, the
             solution resized back bilinearly into the holes. 1 (default) = the toolbox's fill;
             0.5 solves a quarter of the unknowns, ~3-4x faster (a different fill, not an
             approximation within ``tol``: a network given it must be trained with it).
@@ -97,9 +97,7 @@ def colorization_fill(
         return depth
     h, w = depth.shape
     if scale != 1:
-        size = (max(1, round(w * scale)), max(1, round(h * scale)))
-        small_rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
-        coarse = colorization_fill(small_rgb, resize_depth_area(depth, size), alpha, tol)
+        coarse = colorization_fill(*resize_frame(rgb, depth, scale), alpha, tol)
         out = depth.copy()
         up = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
         out[~valid] = np.maximum(up[~valid], 0.0)

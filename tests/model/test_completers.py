@@ -36,14 +36,7 @@ NAMES = [
     "joint_bilateral",
 ]
 FILLING = [n for n in NAMES if n != "input"]
-KEEPS_VALID = [
-    "input",
-    "nearest",
-    "telea",
-    "colorization",
-    "colorization_half",
-    "joint_bilateral",
-]
+KEEPS_VALID = [n for n in NAMES if n != "ip_basic"]  # IP-Basic blurs measured pixels
 
 
 def disks(h: int, w: int, centres_radii) -> np.ndarray:
