@@ -108,6 +108,9 @@ class NetworkCompleter:
             measured pixels it overlaps, weighted by overlap, and is a hole only where it
             overlaps none; ``nearest``: the depth of the pixel nearest its centre (holes
             kept as sampled, as the trainer's scale augmentation does).
+        fill_threads: threads that make a choice's fills side by side (``a|b|c``: the same
+            fills, in the time of the slowest where cores are free; ``fill_stack``); None
+            (default) = torch's intra-op threads at each call.
     """
 
     name = "network"
@@ -122,7 +125,11 @@ class NetworkCompleter:
         flip: bool = True,
         native_fill: bool = False,
         depth_resize: str = "area",
+        fill_threads: int | None = None,
     ):
+        if fill_threads is not None and fill_threads < 1:
+            raise ValueError(f"fill_threads must be >= 1 (None: torch's), got {fill_threads}")
+        self.fill_threads = fill_threads
         if depth_resize not in DEPTH_RESIZE:
             raise ValueError(f"depth_resize must be one of {DEPTH_RESIZE}, got {depth_resize!r}")
         self.device = resolve_device(device)
@@ -183,7 +190,7 @@ class NetworkCompleter:
             if weights is None:
                 fill = np.asarray(fill_depth(self.fill, rgb, depth_raw), np.float32)
             else:
-                fills = fill_stack(self.fill, rgb, depth_raw)
+                fills = fill_stack(self.fill, rgb, depth_raw, self._fill_threads())
                 up = np.stack(
                     [cv2.resize(x, (w, h), interpolation=cv2.INTER_LINEAR) for x in weights]
                 )
@@ -199,12 +206,15 @@ class NetworkCompleter:
     def batch(self, rgb: np.ndarray, depth_raw: np.ndarray) -> dict[str, torch.Tensor]:
         """The network's inputs for one frame at the size given: (1, C, H, W) tensors on the
         device, in its precision and the channels-last layout."""
-        s = arrays_to_sample(rgb, depth_raw, fill=self.fill)
+        s = arrays_to_sample(rgb, depth_raw, fill=self.fill, fill_threads=self._fill_threads())
         dtype = torch.float16 if self.half else torch.float32
         return {
             k: v[None].to(self.device, dtype).contiguous(memory_format=torch.channels_last)
             for k, v in s.items()
         }
+
+    def _fill_threads(self) -> int:
+        return self.fill_threads or torch.get_num_threads()
 
     def _run(self, rgb: np.ndarray, depth_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The network's depth and the fill it was given (a choice's mean), (H, W) metres each."""

@@ -23,6 +23,8 @@ data pipeline uses to make the network's input fill. One module per method
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from model.completers.base import Completer, as_depth, as_rgb
@@ -158,10 +160,22 @@ def fill_depth(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
     return out
 
 
-def fill_stack(name: str, rgb: np.ndarray, depth_raw: np.ndarray) -> np.ndarray:
+def fill_stack(name: str, rgb: np.ndarray, depth_raw: np.ndarray, threads: int = 1) -> np.ndarray:
     """The fill as the network takes it: (K, H, W) float32 metres, K = :func:`fill_channels`:
     ``fill_depth(name)`` as one channel, or for a choice ``a|b|...`` the fill of each, in
-    order (measured pixels kept in all)."""
+    order (measured pixels kept in all).
+
+    ``threads`` > 1 makes a choice's fills side by side in up to that many threads: the same
+    arrays (each fill is made as alone), in the time of the slowest where the cores are free
+    (the colorization's sparse factorization and numpy's loops release the GIL). 1 (default):
+    one after another, for callers that are one of several processes (data loader workers).
+    """
     if fill_channels(name) == 1:
         return fill_depth(name, rgb, depth_raw)[None]
-    return np.stack([fill_depth(p, rgb, depth_raw) for p in check_fill(name)])
+    parts = check_fill(name)
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
+    if threads == 1:
+        return np.stack([fill_depth(p, rgb, depth_raw) for p in parts])
+    with ThreadPoolExecutor(min(threads, len(parts))) as pool:
+        return np.stack(list(pool.map(lambda p: fill_depth(p, rgb, depth_raw), parts)))

@@ -35,12 +35,14 @@ def arrays_to_sample(
     depth_gt: np.ndarray | None = None,
     fill: str = "nearest",
     instance: np.ndarray | None = None,
+    fill_threads: int = 1,
 ) -> dict[str, torch.Tensor]:
     """(H, W, 3) uint8, (H, W) metres, optional (H, W) metres -> a sample dict.
 
     ``fill`` names the classical completer that makes the network's input depth (``None``:
     no ``fill`` key, for a caller that fills later); ``instance`` the (H, W) integer instance
-    ids that make ``parts`` (None: no parts known, all 0).
+    ids that make ``parts`` (None: no parts known, all 0); ``fill_threads``: threads making
+    a choice's fills (:func:`~model.completers.fill_stack`; the same fills).
     """
     raw = np.asarray(depth_raw, np.float32)
     raw = np.where(np.isfinite(raw) & (raw > 0), raw, np.float32(0))  # NaN, inf: holes
@@ -50,7 +52,7 @@ def arrays_to_sample(
         "mask": torch.from_numpy((raw > 0).astype(np.float32))[None],
     }
     if fill is not None:
-        sample["fill"] = torch.from_numpy(fill_stack(fill, rgb, raw))
+        sample["fill"] = torch.from_numpy(fill_stack(fill, rgb, raw, fill_threads))
     if depth_gt is not None:
         sample["depth_gt"] = torch.from_numpy(np.asarray(depth_gt, np.float32))[None]
         parts = np.zeros(raw.shape, np.float32) if instance is None else instance > 0

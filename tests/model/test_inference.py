@@ -332,3 +332,32 @@ def test_the_native_fill_of_a_choice_mixes_the_full_size_fills_by_its_weights(tm
     for flip in (False, True):
         got = NetworkCompleter(path, "cpu", native_fill=True, flip=flip).complete(rgb, raw, None)
         np.testing.assert_allclose(got, want, atol=1e-5, rtol=0)
+
+
+def test_a_choice_s_fills_made_side_by_side_give_the_same_depth(tmp_path):
+    """``fill_threads``: a choice of three fills made in threads (the predict default: torch's
+    threads) gives the same fills and the same depth as made one after another, on a resized
+    frame and with the native fill; a thread count below 1 is refused."""
+    from model.completers import fill_stack
+
+    fill = "nearest|joint_bilateral|colorization"
+    rgb, _, raw = toy_view(np.random.default_rng(6), 128, 96)
+    alone = fill_stack(fill, rgb, raw)
+    np.testing.assert_array_equal(fill_stack(fill, rgb, raw, threads=3), alone)
+    assert np.abs(alone[0] - alone[2])[raw == 0].max() > 1e-3  # three different fills
+    with pytest.raises(ValueError, match="threads must be >= 1"):
+        fill_stack(fill, rgb, raw, threads=0)
+    cfg = ModelConfig(width=0.25, fill=fill, inputs=("rgb", "depth", "mask", "spread"))
+    net = DepthCompletionNet(cfg)
+    torch.nn.init.normal_(net.head.weight, std=1e-3)
+    path = tmp_path / "three.pt"
+    torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
+    path = _with_pixel_scale(path, tmp_path, 64)
+    for native in (False, True):
+        one, two = (
+            NetworkCompleter(path, "cpu", native_fill=native, fill_threads=k).complete(rgb, raw)
+            for k in (1, 2)
+        )
+        np.testing.assert_array_equal(two, one)
+    with pytest.raises(ValueError, match="fill_threads must be >= 1"):
+        NetworkCompleter(path, "cpu", fill_threads=0)
