@@ -154,6 +154,10 @@ class DepthCompletionNet(nn.Module):
         if ph or pw:
             x = F.pad(x, (0, pw, 0, ph), mode="replicate")
             fill = F.pad(depth_fill, (0, pw, 0, ph), mode="replicate")
+            if rgb.is_contiguous(memory_format=torch.channels_last) and not rgb.is_contiguous():
+                # replicate padding returns NCHW: back to the caller's channels-last layout,
+                # else the decoder's last skip (this x) is copied into it at full size
+                x = x.contiguous(memory_format=torch.channels_last)
         enc = self.encoder(x, with_indices=cfg.upsampling == "unpool")
         y = enc.bottom
         early = []

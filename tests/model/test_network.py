@@ -316,3 +316,22 @@ def test_a_choice_of_three_fills_starts_at_their_mean_and_its_softmax_reaches_ea
         torch.testing.assert_close(out.depth, c - 0.01, atol=1e-6, rtol=0)
     with pytest.raises(ValueError, match=r"depth_fill must be \(B, 3, H, W\)"):
         net(rgb, fills[:, :2], mask)
+
+
+def test_channels_last_inputs_on_a_padded_frame_give_the_same_depth_in_that_layout():
+    """A frame whose size is not a multiple of the stride is padded (replicate padding returns
+    NCHW); given channels-last inputs (``model predict``'s layout) the network keeps that
+    layout through the encoder's input and gives the depth of NCHW inputs."""
+    torch.manual_seed(3)
+    net = DepthCompletionNet(ModelConfig(width=0.25)).eval()
+    torch.nn.init.normal_(net.head.weight, std=1e-3)
+    rgb, fill = torch.rand(1, 3, 37, 53), 1.0 + torch.rand(1, 1, 37, 53)
+    mask = (torch.rand(1, 1, 37, 53) > 0.3).float()
+    cl = [t.contiguous(memory_format=torch.channels_last) for t in (rgb, fill, mask)]
+    seen = []
+    net.encoder.register_forward_pre_hook(lambda m, args: seen.append(args[0]))
+    with torch.no_grad():
+        want, got = net(rgb, fill, mask), net(*cl)
+    assert not seen[0].is_contiguous(memory_format=torch.channels_last)
+    assert seen[1].is_contiguous(memory_format=torch.channels_last)
+    torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-5)
