@@ -48,7 +48,7 @@ def colorization_fill(
     rgb: np.ndarray,
     depth: np.ndarray,
     alpha: float = 1.0,
-    tol: float = 1e-3,
+    tol: float = 0.05,
     scale: float = 1.0,
 ) -> np.ndarray:
     """Levin et al. colorization fill, as ``fill_depth_colorization.m`` of the NYU Depth v2
@@ -62,18 +62,23 @@ def colorization_fill(
 
     Speed-up, equivalent to within ``tol``: the deviation of a valid pixel from its
     measurement decays by 1 / (1 + alpha) per pixel away from a hole, so only the holes and
-    valid pixels within ``ceil(ln tol / ln(1 / (1 + alpha)))`` px of one (10 px for the
+    valid pixels within ``ceil(ln tol / ln(1 / (1 + alpha)))`` px of one (5 px for the
     defaults) are unknowns; valid pixels further out are fixed at their measurement. On the
     D415 frame of ``bench/completer_traps.py`` the result differs from the full toolbox system
-    by < 1e-6 m even with tol = 1e-2. Measured on a 2-core CPU (shared, load ~1.5): 640 x 480
-    with 15% holes in blobs 1.0-1.2 s, the D415 640 x 360 frame with 24% holes ~1.4 s (the
-    full system with spsolve's defaults: ~9 s at 640 x 480).
+    by < 1e-6 m even with tol = 1e-2. Against tol = 1e-3 (10 px, the default until
+    2026-12-24) on every frame of ``bench/real_set.py``'s sets, at their resolution and at
+    the network's (466 px wide): at most 0.36 mm at a pixel, at most 0.0024 mm in a frame's
+    holes on average; the D435 frame at 466 x 262 (22% holes) 0.16 s against 0.25 s (AMD EPYC,
+    2 cores, alone; the sparse factorization is most of it). Measured on a 2-core CPU
+    (shared, load ~1.5) at tol = 1e-3: 640 x 480 with 15% holes in blobs 1.0-1.2 s, the D415
+    640 x 360 frame with 24% holes ~1.4 s (the full system with spsolve's defaults: ~9 s at
+    640 x 480).
 
     Args:
         rgb: (H, W, 3) uint8 image registered to the depth.
         depth: (H, W) float metres, 0 = invalid.
         alpha: weight of the measurement at valid pixels (> 0), default 1 as in the toolbox.
-        tol: relative truncation of the band of valid unknowns (0 < tol < 1), default 1e-3.
+        tol: relative truncation of the band of valid unknowns (0 < tol < 1), default 0.05.
         scale: solve at this fraction of the resolution (0 < scale <= 1; each side rounded,
             at least 1 px): RGB resized by area, the depth by ``resize_depth_area``, the
             solution resized back bilinearly into the holes. 1 (default) = the toolbox's fill;
@@ -153,13 +158,13 @@ class ColorizationFill:
 
     Args:
         alpha: weight of the measurement at valid pixels, default 1.0.
-        tol: truncation of the solved band, default 1e-3.
+        tol: truncation of the solved band, default 0.05 (:func:`colorization_fill`).
         scale: fraction of the resolution it is solved at, default 1 (the toolbox's).
     """
 
     name: ClassVar[str] = "colorization"
     alpha: float = 1.0
-    tol: float = 1e-3
+    tol: float = 0.05
     scale: float = 1.0
 
     def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:

@@ -237,8 +237,11 @@ def test_colorization_matches_the_toolbox_system():
     raw = gt + rng.normal(0, 2e-3, gt.shape).astype(np.float32)
     raw[disks(h, w, [(7, 19, 4), (3, 35, 2)])] = 0
     ref = toolbox_colorization(rgb, raw, alpha=1.0)
-    # The default band (10 px) is exact to ~1e-3 of the valid pixels' deviations (~mm).
-    np.testing.assert_allclose(colorization_fill(rgb, raw), ref, atol=1e-6)
+    # A 10 px band (tol 1e-3) is exact to ~1e-3 of the valid pixels' deviations (~mm), the
+    # default 5 px (tol 0.05) to 5%; a 1 px band (tol 0.5) is not.
+    np.testing.assert_allclose(colorization_fill(rgb, raw, tol=1e-3), ref, atol=1e-6)
+    np.testing.assert_allclose(colorization_fill(rgb, raw), ref, atol=1e-5)
+    assert np.abs(colorization_fill(rgb, raw, tol=0.5) - ref).max() > 1e-4
     np.testing.assert_allclose(
         colorization_fill(rgb, raw, alpha=0.5, tol=1e-12),
         toolbox_colorization(rgb, raw, alpha=0.5),
