@@ -336,8 +336,9 @@ def test_the_native_fill_of_a_choice_mixes_the_full_size_fills_by_its_weights(tm
 
 def test_a_choice_s_fills_made_side_by_side_give_the_same_depth(tmp_path):
     """``fill_threads``: a choice of three fills made in threads (the predict default: torch's
-    threads) gives the same fills and the same depth as made one after another, on a resized
-    frame and with the native fill; a thread count below 1 is refused."""
+    threads) gives the same fills, and the same depth to float32 precision, as made one after
+    another, on a resized frame and with the native fill; a thread count below 1 is
+    refused."""
     from model.completers import fill_stack
 
     fill = "nearest|joint_bilateral|colorization"
@@ -358,6 +359,8 @@ def test_a_choice_s_fills_made_side_by_side_give_the_same_depth(tmp_path):
             NetworkCompleter(path, "cpu", native_fill=native, fill_threads=k).complete(rgb, raw)
             for k in (1, 2)
         )
-        np.testing.assert_array_equal(two, one)
+        # the same fills; the network's own float32 sums may differ by an ulp from call to
+        # call (seen on a loaded 2-core machine)
+        np.testing.assert_allclose(two, one, atol=1e-6, rtol=0)
     with pytest.raises(ValueError, match="fill_threads must be >= 1"):
         NetworkCompleter(path, "cpu", fill_threads=0)
