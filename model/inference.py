@@ -109,7 +109,7 @@ class NetworkCompleter:
             overlaps none; ``nearest``: the depth of the pixel nearest its centre (holes
             kept as sampled, as the trainer's scale augmentation does).
         fill_threads: threads that make a choice's fills side by side (``a|b|c``: the same
-            fills, in the time of the slowest where cores are free; ``fill_stack``); None
+            fills, the others beside the colorization's factorization; ``fill_stack``); None
             (default) = torch's intra-op threads at each call.
     """
 

@@ -166,15 +166,16 @@ def fill_stack(name: str, rgb: np.ndarray, depth_raw: np.ndarray, threads: int =
     order (measured pixels kept in all).
 
     ``threads`` > 1 makes a choice's fills side by side in up to that many threads: the same
-    arrays (each fill is made as alone), in the time of the slowest where the cores are free
-    (the colorization's sparse factorization and numpy's loops release the GIL). 1 (default):
-    one after another, for callers that are one of several processes (data loader workers).
+    arrays (each fill is made as alone). The colorization's sparse factorization releases the
+    GIL, so the other fills run beside it (the joint bilateral does not: two of it in threads
+    take twice one). 1 (default): one after another, for callers that are one of several
+    processes (data loader workers).
     """
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
     if fill_channels(name) == 1:
         return fill_depth(name, rgb, depth_raw)[None]
     parts = check_fill(name)
-    if threads < 1:
-        raise ValueError(f"threads must be >= 1, got {threads}")
     if threads == 1:
         return np.stack([fill_depth(p, rgb, depth_raw) for p in parts])
     with ThreadPoolExecutor(min(threads, len(parts))) as pool:
