@@ -5,6 +5,7 @@ state dict) and ``model_config`` (:class:`model.network.ModelConfig` as a plain 
 network is rebuilt without the trainer). The trainer adds its own state (optimiser,
 scheduler, RNG, step, best score, ``train_config``, ``pixel_scale``) for exact resume.
 Older checkpoints (version 0.1, before per-sample depth centring) are upgraded on load.
+:func:`average_checkpoints` makes one network of several runs' weights (a "model soup").
 
 Nothing here imports the trainer, so inference, export and evaluation load networks without
 the training loop (no import cycle in :mod:`model`).
@@ -18,7 +19,7 @@ from pathlib import Path
 import torch
 
 from model.network import DepthCompletionNet, ModelConfig
-from realdata.config import from_dict
+from realdata.config import from_dict, to_dict
 
 REQUIRED_KEYS = ("model", "model_config")
 
@@ -108,6 +109,52 @@ def build_from_checkpoint(
 def load_network(path: str | Path, device: torch.device | str = "cpu") -> DepthCompletionNet:
     """The network of the checkpoint file ``path``, in eval mode on ``device``."""
     return build_from_checkpoint(load_checkpoint(path, device), device, source=str(path))
+
+
+def average_checkpoints(paths: list[str | Path]) -> dict:
+    """One checkpoint whose weights are the mean of those of ``paths`` ("model soup", after
+    Wortsman et al. 2022: runs fine-tuned from one start differ by their batches and seeds
+    and lie in one basin, so their mean weights are one network of one network's cost).
+
+    Floating-point tensors (weights, BatchNorm statistics) are averaged in float64 and
+    stored in their own dtype; integer ones (BatchNorm's ``num_batches_tracked``) come from
+    the first checkpoint. The result holds ``model``, ``model_config``, ``pixel_scale``,
+    ``package_version`` (of the first) and ``averaged_from`` (the paths): a network to run,
+    not a run to resume. ValueError naming the files when there are none, or when their
+    networks, weight shapes or pixel scales (what inference resizes to) differ.
+    """
+    if not paths:
+        raise ValueError("average_checkpoints: no checkpoints given")
+    first = load_checkpoint(paths[0])
+    cfg, state = model_config(first, str(paths[0]))
+    total = {k: v.to(torch.float64) if v.is_floating_point() else v for k, v in state.items()}
+    scale = first.get("pixel_scale") or {}
+    for path in paths[1:]:
+        ckpt = load_checkpoint(path)
+        theirs, other = model_config(ckpt, str(path))
+        if theirs != cfg:
+            a, b = to_dict(cfg), to_dict(theirs)
+            diff = {k: (a.get(k), b.get(k)) for k in sorted(a) if a.get(k) != b.get(k)}
+            raise ValueError(f"{paths[0]} and {path}: other networks, not averaged: {diff}")
+        if set(other) != set(state) or any(other[k].shape != state[k].shape for k in state):
+            raise ValueError(f"{paths[0]} and {path}: the weights' names or shapes differ")
+        if (ckpt.get("pixel_scale") or {}) != scale:
+            raise ValueError(
+                f"{paths[0]} and {path}: trained at other pixel scales "
+                f"({scale} and {ckpt.get('pixel_scale')}), not averaged"
+            )
+        for k, v in other.items():
+            if v.is_floating_point():
+                total[k] += v.to(torch.float64)
+    n = len(paths)
+    mean = {k: (v / n).to(state[k].dtype) if v.is_floating_point() else v for k, v in total.items()}
+    return {
+        "model": mean,
+        "model_config": to_dict(cfg),
+        "pixel_scale": scale,
+        "package_version": first.get("package_version"),
+        "averaged_from": [str(p) for p in paths],
+    }
 
 
 def _upgrade(cfg: dict, state: dict) -> tuple[dict, dict]:

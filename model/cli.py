@@ -81,6 +81,17 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_average(args: argparse.Namespace) -> int:
+    from model.checkpoint import average_checkpoints, save_checkpoint
+
+    out = args.out.resolve()
+    if any(Path(c).resolve() == out for c in args.checkpoints):
+        raise ValueError(f"{args.out}: is one of the checkpoints to average; write elsewhere")
+    save_checkpoint(average_checkpoints(args.checkpoints), args.out)
+    print(f"{args.out}: the mean weights of {len(args.checkpoints)} checkpoints")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="model", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -178,6 +189,19 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--height", type=int, default=480, help="frame height, pixels")
     x.add_argument("--width", type=int, default=640, help="frame width, pixels")
     x.set_defaults(func=cmd_export)
+    av = sub.add_parser(
+        "average",
+        help="one checkpoint of the mean weights of runs of one network (a model soup)",
+    )
+    av.add_argument(
+        "--checkpoints",
+        type=Path,
+        nargs="+",
+        required=True,
+        help="checkpoints of one network config and pixel scale, e.g. fine-tunes of one start",
+    )
+    av.add_argument("--out", type=Path, required=True, help="output .pt file")
+    av.set_defaults(func=cmd_average)
     ab = sub.add_parser(
         "ablate",
         help="train every config of an ablation set with one budget; table and curves",

@@ -9,12 +9,14 @@ import pytest
 import torch
 
 from model.checkpoint import (
+    average_checkpoints,
     load_checkpoint,
     load_network,
     model_config,
     remove_stale_temp_files,
     save_checkpoint,
 )
+from model.cli import main as model_main
 from model.network import DepthCompletionNet, ModelConfig
 from realdata.config import to_dict
 
@@ -81,3 +83,55 @@ def test_loading_a_network_does_not_import_the_trainer():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def _saved(path, cfg, net, scale=None):
+    obj = {"model": net.state_dict(), "model_config": to_dict(cfg), "step": 1}
+    obj["pixel_scale"] = scale or {"width": 48, "fx": 40.0}
+    save_checkpoint(obj, path)
+    return path
+
+
+def test_average_is_the_mean_of_the_weights_and_runs_as_a_network(tmp_path):
+    cfg, a = _tiny()
+    torch.manual_seed(1)
+    b = DepthCompletionNet(cfg).eval()
+    pa, pb = _saved(tmp_path / "a.pt", cfg, a), _saved(tmp_path / "b.pt", cfg, b)
+    soup = average_checkpoints([pa, pb])
+    sa, sb = a.state_dict(), b.state_dict()
+    for k, v in soup["model"].items():
+        assert v.dtype == sa[k].dtype
+        if v.is_floating_point():
+            torch.testing.assert_close(v, (sa[k] + sb[k]) / 2)
+    assert not torch.equal(soup["model"]["head.weight"], sa["head.weight"])
+    assert soup["pixel_scale"] == {"width": 48, "fx": 40.0}
+    assert soup["averaged_from"] == [str(pa), str(pb)]
+    assert (
+        model_main(["average", "--checkpoints", str(pa), str(pb), "--out", str(tmp_path / "s.pt")])
+        == 0
+    )
+    net = load_network(tmp_path / "s.pt")
+    x = torch.rand(1, 3, 32, 48), torch.rand(1, 1, 32, 48) + 0.5, torch.ones(1, 1, 32, 48)
+    with torch.no_grad():
+        assert torch.isfinite(net(*x)).all()
+    # one network averaged with itself is itself
+    same = average_checkpoints([pa, pa])["model"]
+    assert all(torch.equal(same[k], sa[k]) for k in sa)
+
+
+def test_average_refuses_other_networks_scales_and_its_own_inputs(tmp_path, capsys):
+    cfg, a = _tiny()
+    pa = _saved(tmp_path / "a.pt", cfg, a)
+    wide = ModelConfig(encoder="resnet18", width=0.25, upsampling="bilinear")
+    pw = _saved(tmp_path / "wide.pt", wide, DepthCompletionNet(wide))
+    with pytest.raises(ValueError, match=r"a\.pt and .*wide\.pt: other networks.*width"):
+        average_checkpoints([pa, pw])
+    ps = _saved(tmp_path / "scale.pt", cfg, a, scale={"width": 96, "fx": 80.0})
+    with pytest.raises(ValueError, match=r"scale\.pt: trained at other pixel scales"):
+        average_checkpoints([pa, ps])
+    with pytest.raises(ValueError, match="no checkpoints"):
+        average_checkpoints([])
+    before = pa.read_bytes()
+    assert model_main(["average", "--checkpoints", str(pa), str(ps), "--out", str(pa)]) == 2
+    assert "is one of the checkpoints to average" in capsys.readouterr().err
+    assert pa.read_bytes() == before
