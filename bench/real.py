@@ -23,9 +23,9 @@ against the best classical completer row by row.
 Writes ``real.json`` (rows ``{"sensor", "frame", "region", "method", "mae_mm"}`` with the
 frame's ``seconds`` and scored ``pixels``, and a tuned row's ``checkpoint``),
 ``real_meta.json``, ``real.md`` (MAE per sensor, pooled over the frame's pixels, and the times
-of the 1280x720 D435 frame: warm, the median of :data:`TIME_REPEATS` calls after the scored
-one, and its first call, ``first_seconds``) and, from the D415 frame's own holes,
-``docs/real_d415.png`` (RGB, measured depth, joint bilateral, network).
+of the 1280x720 D435 frame: warm, the median of :data:`TIME_REPEATS` rounds of one call per
+method after the scored calls, and its first call, ``first_seconds``) and, from the D415
+frame's own holes, ``docs/real_d415.png`` (RGB, measured depth, joint bilateral, network).
 """
 
 from __future__ import annotations
@@ -69,12 +69,14 @@ difference to ``network`` is what its correction does there."""
 
 
 TIMED_SIZE = (1280, 720)
-"""(width, height) of the frames timed warm: the scored call, then :data:`TIME_REPEATS` more."""
-TIME_REPEATS = 3
-"""Timed calls after the scored one on a :data:`TIMED_SIZE` frame; their median is its
-``seconds`` (the scored call, its ``first_seconds``, also sets up a network's kernels for
-the size: a per-sensor network sees only its own camera's frames, so its first call there is
-its first at that size; in the run of 2026-12-24 first calls were 0.8-1.3x the warm ones)."""
+"""(width, height) of the frames timed warm: the scored call, then :data:`TIME_REPEATS` rounds."""
+TIME_REPEATS = 7
+"""Rounds of timed calls on a :data:`TIMED_SIZE` frame after the scored ones, one call of every
+method a round (so a drift of the machine's speed falls on every method alike, not on the
+one timed when it came); a method's median is its ``seconds`` (the scored call, its
+``first_seconds``, also sets up a network's kernels for the size: a per-sensor network sees
+only its own camera's frames, so its first call there is its first at that size; in the run
+of 2026-12-24 first calls were 0.8-1.3x the warm ones)."""
 
 
 def seconds(completer, f: Frame) -> float:
@@ -198,12 +200,18 @@ def run(
         preds = {}
         mine = [(n, by[sensor]) for n, by in per_sensor.items() if sensor in by]
         timed = tuple(f.rgb.shape[1::-1]) == TIMED_SIZE
-        for name, c in [*completers.items(), *nets.items(), *mine]:
+        methods = [*completers.items(), *nets.items(), *mine]
+        warm: dict[str, list[float]] = {name: [] for name, _ in methods}
+        for name, c in methods:
             t0 = time.perf_counter()
             preds[name] = c.complete(f.rgb, f.depth_raw, f.camera)
-            first = dt = time.perf_counter() - t0
-            if timed:  # warm: what each frame of a camera's stream takes
-                dt = float(np.median([seconds(c, f) for _ in range(TIME_REPEATS)]))
+            warm[name].append(time.perf_counter() - t0)
+        for _ in range(TIME_REPEATS if timed else 0):  # warm: a camera's stream, in rounds
+            for name, c in methods:
+                warm[name].append(seconds(c, f))
+        for name, c in methods:
+            first = warm[name][0]
+            dt = float(np.median(warm[name][1:])) if timed else first
             err = np.abs(preds[name][mask] - f.depth_gt[mask])
             rows.append(
                 {
@@ -319,8 +327,9 @@ def markdown(rows: list[dict], meta: dict) -> str:
         lines += [
             "## Time for a 1280x720 frame (RealSense D435), in the same run",
             "",
-            f"Seconds: the median of {TIME_REPEATS} calls after the scored one (a camera's "
-            "stream); first call: the scored one, which also sets up a network's kernels "
+            f"Seconds: the median of {TIME_REPEATS} rounds of one call per method after the "
+            "scored calls (a camera's stream; in rounds, so the machine's drift falls on every "
+            "method alike); first call: the scored one, which also sets up a network's kernels "
             "for the size.",
             "",
             "| method | seconds (median) | / joint bilateral | first call (s) |",
