@@ -7,7 +7,7 @@
 # validation frames, the pile's part holes, as its trainer scored it (bench/val_score.py:
 # RESULTS/val_<sensor>.json).
 #   RUNS="runs/own_o05 runs/own_o05_s1" OUT=runs/soup_o05_s01 HELD="d435 sevenscenes" \
-#     RESULTS=docs/experiments/real_soup/s01 docs/experiments/real_soup.sh
+#     RESULTS=docs/experiments/real_soup/soup_s01 docs/experiments/real_soup.sh
 set -euo pipefail
 REAL=${REAL:-runs/real}
 OUT=${OUT:?OUT, the folder of the averaged checkpoints}
