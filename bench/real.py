@@ -14,11 +14,12 @@ and in the other three ways :class:`model.inference.NetworkCompleter` offers (co
 frame's own resolution; ``nearest``, the depth resized by nearest neighbour); each frame's
 time is measured in the same run as the classical fills.
 
-``--tuned NAME DATASET=CKPT ...`` (repeatable) adds a method ``NAME``: a network per sensor
-(``DATASET`` of ``imported/``), scored on that sensor's frames only, e.g. each camera's
-network tuned on its own frames with the scored pixels removed (``docs/experiments/
-real_own.sh``), as a user tunes the network to their camera; ``real.md`` then compares each
-against the best classical completer row by row.
+``--tuned NAME [native_fill=FILLS] DATASET=CKPT ...`` (repeatable) adds a method ``NAME``: a
+network per sensor (``DATASET`` of ``imported/``), scored on that sensor's frames only, e.g.
+each camera's network tuned on its own frames with the scored pixels removed
+(``docs/experiments/real_own.sh``), as a user tunes the network to their camera, through
+``model predict``'s default path or with ``--native-fill FILLS``; ``real.md`` then compares
+each against the best classical completer row by row.
 
 Writes ``real.json`` (rows ``{"sensor", "frame", "region", "method", "mae_mm"}`` with the
 frame's ``seconds`` and scored ``pixels``, and a tuned row's ``checkpoint``),
@@ -154,18 +155,30 @@ def held_out_sensors(imported: Path, names: list[str]) -> dict[str, str]:
     return out
 
 
-def parse_tuned(groups: list[list[str]]) -> dict[str, dict[str, Path]]:
-    """``--tuned NAME DATASET=CKPT ...`` (repeatable) -> ``{NAME: {DATASET: CKPT}}``; a name
-    that is a method already, given twice, or without checkpoints raises."""
+TUNED_OPTIONS = ("native_fill",)
+"""``--tuned`` items ``OPTION=VALUE`` that set a :class:`~model.inference.NetworkCompleter`
+option for that method's networks instead of naming a dataset (``native_fill=nearest``)."""
+
+
+def parse_tuned(
+    groups: list[list[str]],
+) -> tuple[dict[str, dict[str, Path]], dict[str, dict[str, str]]]:
+    """``--tuned NAME [native_fill=FILLS] DATASET=CKPT ...`` (repeatable) -> ``{NAME: {DATASET:
+    CKPT}}`` and ``{NAME: {option: value}}`` (:data:`TUNED_OPTIONS`; none: the default path);
+    a name that is a method already, given twice, or without checkpoints raises."""
     out: dict[str, dict[str, Path]] = {}
+    options: dict[str, dict[str, str]] = {}
     for group in groups:
         name, *items = group
         if name in (*CLASSICAL, *NETWORK_PATHS, FILL_PATH) or name in out or "=" in name:
             raise ValueError(f"--tuned {name!r}: a new method name first, then DATASET=CHECKPOINT")
+        opts = [i for i in items if i.partition("=")[0] in TUNED_OPTIONS]
+        options[name] = dict(i.split("=", 1) for i in opts)
+        items = [i for i in items if i not in opts]
         if not items:
             raise ValueError(f"--tuned {name}: no DATASET=CHECKPOINT after the name")
         out[name] = parse_checkpoints(items, f"--tuned {name}")
-    return out
+    return out, options
 
 
 def run(
@@ -174,12 +187,15 @@ def run(
     device: str,
     threads: int,
     tuned: dict[str, dict[str, Path]] | None = None,
+    tuned_options: dict[str, dict[str, str]] | None = None,
 ) -> tuple[list[dict], dict]:
     """The rows of ``real.json`` and the run's meta. ``tuned``: method name -> {dataset of
     ``sets/imported`` -> checkpoint}, a network per sensor (e.g. tuned to that camera: the
     leave-one-sensor-out run that never saw it, tuned on its own frames with the scored
     pixels removed, ``docs/experiments/real_own.sh``), scored on that sensor's frames only,
-    through the default path, and timed like the others."""
+    through the default path or the one ``tuned_options[name]`` sets (:data:`TUNED_OPTIONS`),
+    and timed like the others."""
+    tuned_options = tuned_options or {}
     torch.set_num_threads(threads)
     completers = {m: get_completer(m) for m in CLASSICAL}
     nets = {
@@ -192,7 +208,8 @@ def run(
     for name, ckpts in (tuned or {}).items():
         by_sensor = held_out_sensors(sets / "imported", list(ckpts))
         per_sensor[name] = {
-            s: NetworkCompleter(ckpts[d], device, keep_valid=True) for s, d in by_sensor.items()
+            s: NetworkCompleter(ckpts[d], device, keep_valid=True, **tuned_options.get(name, {}))
+            for s, d in by_sensor.items()
         }
     rows: list[dict] = []
     figure: dict = {}
@@ -244,6 +261,7 @@ def run(
         "torch": torch.__version__,
         "checkpoint": str(checkpoint),
         "tuned": {n: {d: str(c) for d, c in ck.items()} for n, ck in (tuned or {}).items()},
+        "tuned_options": {n: o for n, o in tuned_options.items() if o},
         "network_scale": net.train_fx
         and {"train_fx": net.train_fx, "train_width": net.train_width},
         "figure": figure,
@@ -354,7 +372,9 @@ def tuned_lines(rows: list[dict], names: list[str]) -> list[str]:
         "## Networks tuned to each sensor (`--tuned`)",
         "",
         "Each scored on its sensor's frames only (checkpoints in `real_meta.json`), through "
-        "the default path; MAE in mm as above.",
+        "the default path unless its options say otherwise (`tuned_options` there: "
+        "`native_fill=FILLS`, those fills of its choice made at the frame's own size); MAE "
+        "in mm as above.",
         "",
         f"| set | sensor | best classical | network | {head} |",
         "|---|---|---|---:|" + "---:|" * len(names),
@@ -410,7 +430,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checkpoint", type=Path, required=True)
     ap.add_argument(
         "--tuned", nargs="+", action="append", default=[], metavar="NAME DATASET=CHECKPOINT",
-        help="a method NAME scored with a network per sensor (repeatable), e.g. tuned to it",
+        help="a method NAME scored with a network per sensor (repeatable), e.g. tuned to it; "
+        "an item native_fill=FILLS runs its networks with that option of model predict",
     )  # fmt: skip
     ap.add_argument("--out", type=Path, default=Path("bench/results"))
     ap.add_argument("--figure", type=Path, default=Path("docs/real_d415.png"))
@@ -418,8 +439,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
     before = [round(x, 2) for x in os.getloadavg()]
-    tuned = parse_tuned(args.tuned)
-    rows, meta = run(args.sets, args.checkpoint, args.device, args.threads, tuned)
+    tuned, tuned_options = parse_tuned(args.tuned)
+    rows, meta = run(args.sets, args.checkpoint, args.device, args.threads, tuned, tuned_options)
     if not rows:
         print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
         return 2

@@ -45,7 +45,7 @@ def run(
     checkpoints: dict[str, Path],
     device: str,
     by_frame: list[dict] | None = None,
-    native_fill: bool = False,
+    native_fill: bool | str = False,
     working_width: int | None = None,
 ) -> list[dict]:
     """One row per (set, sensor, method) of the sensors with a checkpoint: pooled MAE; with
@@ -163,8 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument(
-        "--native-fill", action="store_true",
-        help="the networks' correction and choice resized back onto full-size fills",
+        "--native-fill", nargs="?", const=True, default=False, metavar="FILLS",
+        help="the networks' correction and choice resized back onto full-size fills (with "
+        "FILLS, e.g. nearest: those fills at full size, the others from the network's scale)",
     )  # fmt: skip
     ap.add_argument(
         "--working-width", type=int, default=None, metavar="PX",

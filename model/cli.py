@@ -170,10 +170,15 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--no-flip", action="store_true", help=NO_FLIP_HELP)
     pr.add_argument(
         "--native-fill",
-        action="store_true",
+        nargs="?",
+        const=True,
+        default=False,
+        metavar="FILLS",
         help="on a resized frame, add the network's correction to the fill made at the "
         "frame's own resolution (a choice of fills: the full-size fills mixed by its "
-        "weights; slower: the fills at full size); default: its whole output is resized back",
+        "weights; slower: the fills at full size); with FILLS (e.g. nearest, or a|b) only "
+        "those of the choice at full size, the others resized back from the network's "
+        "scale; default: its whole output is resized back",
     )
     pr.add_argument(
         "--depth-resize",

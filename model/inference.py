@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -25,7 +26,7 @@ import numpy as np
 import torch
 
 from model.checkpoint import build_from_checkpoint, load_checkpoint, resolve_device
-from model.completers import as_depth, fill_depth, fill_stack
+from model.completers import as_depth, check_fill, fill_channels, fill_stack
 from model.completers.base import resize_depth_area, resize_frame  # noqa: F401 (re-exported)
 from model.data import arrays_to_sample
 from model.network import DepthCompletionNet
@@ -101,8 +102,12 @@ class NetworkCompleter:
             base made at the frame's own resolution, so that a correction of zero returns
             that fill exactly: its fill, or for a pair or a choice of fills each fill made
             at full size, mixed by the network's per-pixel weights resized back bilinearly.
-            Costs the fills at native resolution (a full-size joint bilateral: slower than
-            the rest together). False (default): resize back the whole output.
+            True: every fill at full size (a full-size joint bilateral or colorization:
+            slower than the rest together); a name or names joined by ``|`` (e.g.
+            ``nearest``): only those fills of the choice at full size, made beside the
+            network, the others taken at the network's scale and resized back (nearest at
+            full size keeps the hole edges sharp for about 0.1 s at 1280x720). False
+            (default): resize back the whole output.
         depth_resize: how measured depth is resized to the network's scale. ``area``
             (default, :func:`resize_depth_area`): a network pixel takes the mean of the
             measured pixels it overlaps, weighted by overlap, and is a hole only where it
@@ -123,7 +128,7 @@ class NetworkCompleter:
         working_width: int | None = None,
         keep_valid: bool = False,
         flip: bool = True,
-        native_fill: bool = False,
+        native_fill: bool | str = False,
         depth_resize: str = "area",
         fill_threads: int | None = None,
     ):
@@ -134,7 +139,6 @@ class NetworkCompleter:
             raise ValueError(f"depth_resize must be one of {DEPTH_RESIZE}, got {depth_resize!r}")
         self.device = resolve_device(device)
         self.flip = flip
-        self.native_fill = native_fill
         self.depth_resize = depth_resize
         self.checkpoint = Path(checkpoint)
         if working_width is not None and working_width < 0:
@@ -146,6 +150,7 @@ class NetworkCompleter:
         self.train_fx: float | None = stored.get("fx")
         if working_width is not None:
             self.train_width, self.train_fx = (working_width or None), None
+        self.native_parts = self._native_parts(native_fill)
         self.keep_valid = keep_valid
         self.half = half and self.device.type == "cuda"
         if self.half:
@@ -156,6 +161,20 @@ class NetworkCompleter:
     @property
     def fill(self) -> str:
         return self.net.cfg.fill
+
+    def _native_parts(self, native_fill: bool | str) -> tuple[str, ...]:
+        """The fills ``native_fill`` makes at full size, in the order of the network's."""
+        parts = check_fill(self.fill) if fill_channels(self.fill) > 1 else (self.fill,)
+        if isinstance(native_fill, bool):
+            return parts if native_fill else ()
+        want = native_fill.split("|")
+        bad = [p for p in want if p not in parts]
+        if bad or not native_fill:
+            raise ValueError(
+                f"native_fill {native_fill!r}: {', '.join(map(repr, bad)) or 'no fill named'} "
+                f"not among the fills of {self.checkpoint} ({self.fill!r}); True = all of them"
+            )
+        return tuple(p for p in parts if p in want)
 
     def scale(self, width: int, camera: CameraInfo | None = None) -> float:
         """Resize factor for a frame ``width`` pixels wide (1 = native)."""
@@ -183,19 +202,8 @@ class NetworkCompleter:
         size = (max(1, round(w * s)), max(1, round(h * s)))
         if size == (w, h):
             out = self._run(rgb, depth_raw)[0]
-        elif self.native_fill and self.net.cfg.residual:
-            small = resize_frame(rgb, depth_raw, s, self.depth_resize)
-            correction, weights = self._parts(*small)
-            correction = cv2.resize(correction, (w, h), interpolation=cv2.INTER_LINEAR)
-            if weights is None:
-                fill = np.asarray(fill_depth(self.fill, rgb, depth_raw), np.float32)
-            else:
-                fills = fill_stack(self.fill, rgb, depth_raw, self._fill_threads())
-                up = np.stack(
-                    [cv2.resize(x, (w, h), interpolation=cv2.INTER_LINEAR) for x in weights]
-                )
-                fill = (up * fills).sum(0) / np.maximum(up.sum(0), 1e-6)
-            out = np.maximum(fill + correction, 0.0)
+        elif self.native_parts and self.net.cfg.residual:
+            out = self._native(rgb, depth_raw, s)
         else:
             small_out, _ = self._run(*resize_frame(rgb, depth_raw, s, self.depth_resize))
             out = cv2.resize(small_out, (w, h), interpolation=cv2.INTER_LINEAR)
@@ -222,14 +230,38 @@ class NetworkCompleter:
         out = run_network(self.net, b["rgb"], b["fill"], b["mask"], self.flip)
         return out[0, 0].float().cpu().numpy(), self.given_fill(b)
 
-    def _parts(
-        self, rgb: np.ndarray, depth_raw: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray | None]:
-        """At the size given, a residual network's correction (its depth minus its base, (H, W)
-        metres) and its fills' weights in that base ((K, H, W), None for one fill); with
-        ``flip`` each the mean of the frame's and the mirrored frame's (their mix is then the
-        flipped mean of :func:`run_network`, the fills being mirror images)."""
-        b = self.batch(rgb, depth_raw)
+    def _native(self, rgb: np.ndarray, depth_raw: np.ndarray, s: float) -> np.ndarray:
+        """``native_fill``'s path on a frame resized by ``s``: (H, W) metres, the network's
+        correction and weights resized back onto its fills, :attr:`native_parts` made at the
+        frame's size (in a thread beside the network), the others resized back."""
+        h, w = depth_raw.shape
+
+        def up(x: np.ndarray) -> np.ndarray:
+            return cv2.resize(x, (w, h), interpolation=cv2.INTER_LINEAR)
+
+        threads = self._fill_threads()
+        with ThreadPoolExecutor(1) as pool:
+            full = pool.submit(fill_stack, "|".join(self.native_parts), rgb, depth_raw, threads)
+            b = self.batch(*resize_frame(rgb, depth_raw, s, self.depth_resize))
+            correction, weights = self._parts(b)
+            full = full.result()
+        if weights is None:
+            fill = full[0]
+        else:
+            small = b["fill"][0].float().cpu().numpy()
+            native = dict(zip(self.native_parts, full, strict=True))
+            parts = check_fill(self.fill)
+            fills = np.stack([native[p] if p in native else up(small[k])
+                              for k, p in enumerate(parts)])  # fmt: skip
+            ws = np.stack([up(x) for x in weights])
+            fill = (ws * fills).sum(0) / np.maximum(ws.sum(0), 1e-6)
+        return np.maximum(fill + up(correction), 0.0)
+
+    def _parts(self, b: dict[str, torch.Tensor]) -> tuple[np.ndarray, np.ndarray | None]:
+        """For a :meth:`batch` ``b``, a residual network's correction (its depth minus its
+        base, (H, W) metres) and its fills' weights in that base ((K, H, W), None for one
+        fill); with ``flip`` each the mean of the frame's and the mirrored frame's (their mix
+        is then the flipped mean of :func:`run_network`, the fills being mirror images)."""
         passes = [self.net(b["rgb"], b["fill"], b["mask"], all_outputs=True)]
         if self.flip:
             m = self.net(*(b[k].flip(-1) for k in ("rgb", "fill", "mask")), all_outputs=True)

@@ -169,9 +169,13 @@ def test_real_bench_scores_a_tuned_network_on_its_own_sensor_only(tmp_path):
     torch.save(c, other)  # another network: its rows must differ from the shipped one's
     out = tmp_path / "out"
     argv = ["--sets", str(sets), "--checkpoint", str(ckpt), "--out", str(out)]
-    assert real.main([*argv, "--tuned", "own", f"a={other}"]) == 0
+    # the shipped network with its one fill (nearest) made at full size: its native fill path
+    nn = ["--tuned", "own_nn", "native_fill=nearest", f"a={ckpt}"]
+    assert real.main([*argv, "--tuned", "own", f"a={other}", *nn]) == 0
     rows = json.loads((out / "real.json").read_text())
     own = [r for r in rows if r["method"] == "own"]
+    own_nn = {r["frame"]: r["mae_mm"] for r in rows if r["method"] == "own_nn"}
+    assert set(own_nn) == {r["frame"] for r in own}
     assert own and {r["sensor"] for r in own} == {"A"}  # B has no tuned network
     assert {r["checkpoint"] for r in own} == {str(other)}
     want = NetworkCompleter(other, "cpu", keep_valid=True)
@@ -181,6 +185,9 @@ def test_real_bench_scores_a_tuned_network_on_its_own_sensor_only(tmp_path):
         np.testing.assert_allclose(r["mae_mm"], err.mean() * 1000, rtol=1e-5)
         shipped = next(x for x in rows if x["frame"] == r["frame"] and x["method"] == "network")
         assert shipped["mae_mm"] != r["mae_mm"]
+        mine = {x["method"]: x["mae_mm"] for x in rows if x["frame"] == r["frame"]}
+        np.testing.assert_allclose(own_nn[r["frame"]], mine["network_native_fill"], rtol=1e-5)
+        assert own_nn[r["frame"]] != mine["network"]
     q = real.pooled([r for r in rows if r["set"] == "transfer"])
     best = min(q[("A", m)] for m in real.CLASSICAL)
     md = (out / "real.md").read_text().split("## Networks tuned to each sensor")[1]
@@ -188,7 +195,8 @@ def test_real_bench_scores_a_tuned_network_on_its_own_sensor_only(tmp_path):
     assert f"`own`: at or below the best classical on {k} of 1 rows" in md
     assert "| transfer | B |" not in md
     meta = json.loads((out / "real_meta.json").read_text())
-    assert meta["tuned"] == {"own": {"a": str(other)}}
+    assert meta["tuned"] == {"own": {"a": str(other)}, "own_nn": {"a": str(ckpt)}}
+    assert meta["tuned_options"] == {"own_nn": {"native_fill": "nearest"}}
     for bad, match in [(["network", f"a={other}"], "a new method name"), (["own"], "no DATASET")]:
         with pytest.raises(ValueError, match=match):
             real.main([*argv, "--tuned", *bad])

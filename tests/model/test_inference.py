@@ -364,3 +364,48 @@ def test_a_choice_s_fills_made_side_by_side_give_the_same_depth(tmp_path):
         np.testing.assert_allclose(two, one, atol=1e-6, rtol=0)
     with pytest.raises(ValueError, match="fill_threads must be >= 1"):
         NetworkCompleter(path, "cpu", fill_threads=0)
+
+
+def test_native_fill_of_some_fills_makes_those_at_full_size_and_resizes_the_others(tmp_path):
+    """``native_fill="nearest"`` on a resized frame: a choice whose head picks nearest
+    everywhere (no correction) returns nearest made at the frame's own size, exactly; one
+    that picks joint bilateral returns the joint bilateral made at the network's scale and
+    resized back, not the full-size one; a fill not in the choice is refused by name."""
+    import cv2
+
+    from model.completers import fill_depth
+    from model.inference import resize_frame
+
+    fill = "nearest|telea|joint_bilateral"
+    cfg = ModelConfig(width=0.25, fill=fill, inputs=("rgb", "depth", "mask", "spread"))
+    rgb, _, raw = toy_view(np.random.default_rng(7), 128, 96)
+    for pick, bias in (("nearest", [-50.0, -50.0]), ("joint_bilateral", [0.0, 50.0])):
+        net = DepthCompletionNet(cfg)
+        with torch.no_grad():
+            net.head.weight.zero_()
+            net.head.bias.zero_()
+            net.head.bias[1:] = torch.tensor(bias)  # the logits of telea and joint bilateral
+        path = tmp_path / f"{pick}.pt"
+        torch.save({"model": net.state_dict(), "model_config": to_dict(cfg)}, path)
+        path = _with_pixel_scale(path, tmp_path, 64)
+        got = NetworkCompleter(path, "cpu", native_fill="nearest").complete(rgb, raw, None)
+        full = fill_depth(pick, rgb, raw)
+        if pick == "nearest":
+            np.testing.assert_allclose(got, full, atol=1e-5, rtol=0)
+            continue
+        small = fill_depth(pick, *resize_frame(rgb, raw, 0.5, "area"))
+        want = cv2.resize(small, raw.shape[::-1], interpolation=cv2.INTER_LINEAR)
+        np.testing.assert_allclose(got, want, atol=1e-5, rtol=0)
+        assert np.abs(got - full)[raw == 0].max() > 1e-3
+    with pytest.raises(ValueError, match=r"native_fill 'ip_basic': 'ip_basic' not among"):
+        NetworkCompleter(path, "cpu", native_fill="ip_basic")
+
+
+def test_predict_native_fill_flag_takes_all_fills_or_the_named_ones():
+    from model.cli import build_parser
+
+    base = ["predict", "--checkpoint", "c.pt", "--input", "i", "--output", "o"]
+    parse = build_parser().parse_args
+    assert parse(base).native_fill is False
+    assert parse([*base, "--native-fill"]).native_fill is True
+    assert parse([*base, "--native-fill", "nearest"]).native_fill == "nearest"
