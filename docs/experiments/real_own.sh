@@ -12,6 +12,10 @@
 # OTHERS=W keeps the left-out run's real frames of the other sensors (INIT/sets/<sensor>, made
 # by real_loso.sh) in the mix at weight W, as domain real_others, beside the own frames;
 # PILE_WEIGHT=P gives the pile weight P (default 1), e.g. 1.5 with OTHERS=0.5 keeps its share 1/2.
+# START=CKPT starts every sensor's tuning from one checkpoint instead of its left-out run, e.g.
+# the pile network (docs/experiments.md, "tuned on its own frames from the pile network"):
+#   START=runs/choice3/checkpoints/best.pt OUT=runs/own_pile SEED=0 HELD="$ALL" \
+#     EXTRA="data.augment.transfer_in_place=1.0" docs/experiments/real_own.sh
 set -euo pipefail
 REAL=${REAL:-runs/real}
 INIT=${INIT:-runs/loso}
@@ -38,7 +42,7 @@ for held in "${HELD[@]}"; do
   if [ ! -f "$OUT/$held/checkpoints/last.pt" ] || [ ! -f "$OUT/$held/done" ]; then
     "$BIN/model" train --config docs/experiments/finetune_own_frames.yaml --out "$OUT/$held" \
       --device cpu --set tensorboard=false seed="$SEED" \
-      init_from="$INIT/$held/checkpoints/best.pt" "$sources" ${EXTRA[@]+"${EXTRA[@]}"}
+      init_from="${START:-$INIT/$held/checkpoints/best.pt}" "$sources" ${EXTRA[@]+"${EXTRA[@]}"}
     touch "$OUT/$held/done"
   fi
 done
