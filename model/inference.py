@@ -106,7 +106,8 @@ class NetworkCompleter:
             slower than the rest together); a name or names joined by ``|`` (e.g.
             ``nearest``): only those fills of the choice at full size, made beside the
             network, the others taken at the network's scale and resized back (nearest at
-            full size keeps the hole edges sharp for about 0.1 s at 1280x720). False
+            full size keeps the hole edges sharp; 0.05-0.13 s more at 1280x720 in
+            ``bench/real.py``, docs/experiments.md "nearest made at full size"). False
             (default): resize back the whole output.
         depth_resize: how measured depth is resized to the network's scale. ``area``
             (default, :func:`resize_depth_area`): a network pixel takes the mean of the
