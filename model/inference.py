@@ -170,9 +170,9 @@ class NetworkCompleter:
             return parts if native_fill else ()
         want = native_fill.split("|")
         bad = [p for p in want if p not in parts]
-        if bad or not native_fill:
+        if bad:  # "" splits to [""]: refused here too
             raise ValueError(
-                f"native_fill {native_fill!r}: {', '.join(map(repr, bad)) or 'no fill named'} "
+                f"native_fill {native_fill!r}: {', '.join(map(repr, bad))} "
                 f"not among the fills of {self.checkpoint} ({self.fill!r}); True = all of them"
             )
         return tuple(p for p in parts if p in want)
