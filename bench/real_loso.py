@@ -1,4 +1,4 @@
-"""Leave one sensor out: each real sensor scored by a network whose training never saw it.
+"""Per-sensor networks: each real sensor scored by its own checkpoint (left out, or tuned on it).
 
     .venv/bin/python bench/real_loso.py --sets DATA/real \
         --checkpoints sevenscenes=A.pt d435=B.pt ... [--out docs/experiments/real_loso]
@@ -10,7 +10,9 @@ transfer). The frames of the scored sets (``bench/real.py``'s, hole transfer and
 fused truth) whose depth comes from NAME's sensor are completed by that checkpoint as
 ``bench/real.py``'s ``network`` (``model predict``'s default path) and by every classical
 completer at the frame's own resolution; holes MAE in mm pooled per set and sensor as in
-``bench/real.py``. A sensor without a checkpoint is left out, and said so. Writes
+``bench/real.py``. A sensor without a checkpoint is left out, and said so. The checkpoint of
+an own-frame tuning (``docs/experiments/real_own.sh``) saw NAME's frames with every scored
+pixel removed, so the report's title claims neither. Writes
 ``real_loso.json`` (rows ``{"set", "sensor", "held_out", "checkpoint", "method", "mae_mm",
 "pixels"}``) and ``real_loso.md`` (per row the best classical, the network and their ratio).
 """
@@ -100,7 +102,10 @@ def markdown(rows: list[dict], meta: dict, by_frame: list[dict] = ()) -> str:
     mae = {(r["set"], r["sensor"], r["method"]): r["mae_mm"] for r in rows}
     held = {(r["set"], r["sensor"]): r["held_out"] for r in rows}
     lines = [
-        "# Leave one sensor out: each real sensor scored by the run that never saw it",
+        "# Per-sensor networks: each real sensor scored by its own checkpoint",
+        "",
+        "A left-out run (`docs/experiments/real_loso.sh`) never saw its sensor; an own-frame "
+        "tuning (`real_own.sh`) saw its frames with every scored pixel removed.",
         "",
         f"`{meta['command']}`",
         "",
