@@ -44,6 +44,49 @@ def _colorization_weights(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return weights, inside
 
 
+def dissection_order(ys: np.ndarray, xs: np.ndarray, leaf: int = 8) -> np.ndarray:
+    """A nested-dissection order of pixels (``ys``, ``xs``: (N,) integer rows and columns)
+    for the sparse factorization of an 8-neighbour system on them: (N,) int64, a permutation
+    of ``arange(N)``.
+
+    Their bounding box is halved across its longer side, again and again (all boxes of a
+    level at once), until a box covers at most ``leaf`` pixel positions; the pixels on a
+    dividing line come after both halves it divides (no 8-neighbour stencil reaches across a
+    line one pixel wide, so eliminating the halves first fills in nothing between them).
+    On the 466 x 262 D435 frame of ``bench/real.py`` (52k unknowns) the factorization in
+    this order takes ~0.12 s where SuperLU's minimum degree on A^T + A took ~0.18 s, its
+    own ordering included (AMD EPYC, 2 cores), for the same solution to ~1e-13 m.
+    """
+    ys = np.asarray(ys, np.int64)
+    xs = np.asarray(xs, np.int64)
+    n = len(ys)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    y0, y1 = np.full(n, ys.min()), np.full(n, ys.max() + 1)  # each pixel's box, half-open
+    x0, x1 = np.full(n, xs.min()), np.full(n, xs.max() + 1)
+    area = int((y1[0] - y0[0]) * (x1[0] - x0[0]))
+    levels = max(0, math.ceil(math.log2(max(area / leaf, 1.0))))
+    path = np.zeros(n, np.int64)  # the halves taken, one bit a level
+    depth = np.full(n, levels, np.int64)  # the level of the line a pixel is on (levels: none)
+    active = np.ones(n, bool)
+    for d in range(levels):
+        across_x = (x1 - x0) >= (y1 - y0)
+        mid = np.where(across_x, (x0 + x1) // 2, (y0 + y1) // 2)
+        coord = np.where(across_x, xs, ys)
+        line = active & (coord == mid)
+        depth[line] = d
+        active &= ~line
+        right = coord > mid
+        path = np.where(active, 2 * path + right, path)
+        x0 = np.where(active & across_x & right, mid + 1, x0)
+        x1 = np.where(active & across_x & ~right, mid, x1)
+        y0 = np.where(active & ~across_x & right, mid + 1, y0)
+        y1 = np.where(active & ~across_x & ~right, mid, y1)
+    # Post-order of the tree of boxes: by the end of a node's span of leaves, deeper first.
+    end = (path + 1) << (levels - depth)
+    return np.argsort(end * (levels + 1) + (levels - depth), kind="stable")
+
+
 def colorization_fill(
     rgb: np.ndarray,
     depth: np.ndarray,
@@ -69,10 +112,12 @@ def colorization_fill(
     2026-12-24) on every frame of ``bench/real_set.py``'s sets, at their resolution and at
     the network's (466 px wide): at most 0.36 mm at a pixel, at most 0.0024 mm in a frame's
     holes on average; the D435 frame at 466 x 262 (22% holes) 0.16 s against 0.25 s (AMD EPYC,
-    2 cores, alone; the sparse factorization is most of it). Measured on a 2-core CPU
-    (shared, load ~1.5) at tol = 1e-3: 640 x 480 with 15% holes in blobs 1.0-1.2 s, the D415
-    640 x 360 frame with 24% holes ~1.4 s (the full system with spsolve's defaults: ~9 s at
-    640 x 480).
+    2 cores, alone; the sparse factorization is most of it). Since 2026-12-25 factored in the
+    order of :func:`dissection_order`: the same solution (to 1e-6 m, float32) at 0.5-0.9x the
+    time of minimum degree on those frames (beside a training; ``bench/real.py`` times it
+    alone). Measured on a 2-core CPU (shared, load ~1.5) at tol = 1e-3 before that: 640 x 480
+    with 15% holes in blobs 1.0-1.2 s, the D415 640 x 360 frame with 24% holes ~1.4 s (the
+    full system with spsolve's defaults: ~9 s at 640 x 480).
 
     Args:
         rgb: (H, W, 3) uint8 image registered to the depth.
@@ -110,19 +155,21 @@ def colorization_fill(
     band = math.ceil(math.log(tol) / math.log(1.0 / (1.0 + alpha)))
     holes = ~valid
     unknown = cv2.dilate(holes.astype(np.uint8), np.ones((2 * band + 1,) * 2, np.uint8)) > 0
-    n = int(unknown.sum())
+    ys, xs = np.nonzero(unknown)
+    order = dissection_order(ys, xs)
+    ys, xs = ys[order], xs[order]  # unknowns numbered in the factorization's order
+    n = len(ys)
     index = np.full((h, w), -1, np.int64)
-    index[unknown] = np.arange(n)
+    index[ys, xs] = np.arange(n)
 
     weights, inside = _colorization_weights(_gray(rgb))
     d64 = depth.astype(np.float64)
     rows, cols, vals = [], [], []
-    rhs = np.where(valid, alpha * d64, 0.0)[unknown]
-    diag = np.where(valid, 1.0 + alpha, 1.0)[unknown]
+    rhs = np.where(valid, alpha * d64, 0.0)[ys, xs]
+    diag = np.where(valid, 1.0 + alpha, 1.0)[ys, xs]
     rows.append(np.arange(n))
     cols.append(np.arange(n))
     vals.append(diag)
-    ys, xs = np.nonzero(unknown)
     for k, (dy, dx) in enumerate(_OFFSETS_3X3):
         ny, nx = ys + dy, xs + dx
         ok = inside[k][ys, xs]
@@ -134,15 +181,17 @@ def colorization_fill(
         cols.append(j[free])
         vals.append(-wk[free])
         # Neighbours outside the band are valid pixels fixed at their measurement.
-        np.add.at(rhs, src[~free], wk[~free] * d64[ny[~free], nx[~free]])
+        rhs += np.bincount(src[~free], wk[~free] * d64[ny[~free], nx[~free]], minlength=n)
     a = scipy.sparse.csr_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
     )
-    # The pattern is symmetric and A is diagonally dominant: minimum degree on A^T + A and no
-    # pivoting is stable and ~1.6x faster than spsolve's default (COLAMD, partial pivoting).
+    # The pattern is symmetric and A is diagonally dominant: no pivoting is stable, in the
+    # nested-dissection order the unknowns were numbered in (``dissection_order``; SuperLU's
+    # minimum degree on A^T + A: ~1.5x the time, COLAMD with partial pivoting, spsolve's
+    # default: ~2.5x).
     lu = scipy.sparse.linalg.splu(
         a.tocsc(),
-        permc_spec="MMD_AT_PLUS_A",
+        permc_spec="NATURAL",
         diag_pivot_thresh=0.0,
         options={"SymmetricMode": True},
     )

@@ -24,6 +24,7 @@ from model.completers import (
     telea_fill,
 )
 from model.completers.base import resize_depth_area
+from model.completers.colorization import dissection_order
 from model.network.config import ModelConfig
 
 NAMES = [
@@ -227,6 +228,43 @@ def toolbox_colorization(rgb: np.ndarray, depth: np.ndarray, alpha: float) -> np
     b = (alpha * known * depth).ravel().astype(np.float64)
     x = scipy.sparse.linalg.spsolve(a.tocsc(), b).reshape(h, w)
     return np.where(known, depth, x).astype(np.float32)
+
+
+def _lu_fill(ys: np.ndarray, xs: np.ndarray, order: np.ndarray) -> int:
+    """Nonzeros of L + U of an 8-neighbour system on the pixels, factored in ``order``."""
+    ys, xs = ys[order], xs[order]
+    index = {(y, x): i for i, (y, x) in enumerate(zip(ys.tolist(), xs.tolist(), strict=True))}
+    rows, cols = [], []
+    for i, (y, x) in enumerate(zip(ys.tolist(), xs.tolist(), strict=True)):
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                j = index.get((y + dy, x + dx))
+                if j is not None:
+                    rows.append(i)
+                    cols.append(j)
+    vals = np.where(np.array(rows) == np.array(cols), 9.0, -1.0)
+    a = scipy.sparse.csc_matrix((vals, (rows, cols)), shape=(len(ys),) * 2)
+    lu = scipy.sparse.linalg.splu(a, permc_spec="NATURAL", diag_pivot_thresh=0.0)
+    return lu.L.nnz + lu.U.nnz
+
+
+def test_dissection_order_puts_the_dividing_line_last_and_fills_in_less():
+    ys, xs = np.nonzero(np.ones((20, 31), bool))
+    order = dissection_order(ys, xs)
+    assert sorted(order.tolist()) == list(range(20 * 31))
+    # the box is wider than tall: its first dividing line is the middle column, last
+    np.testing.assert_array_equal(xs[order[-20:]], 15)
+    assert set(ys[order[-20:]].tolist()) == set(range(20))
+    # an irregular set (a hole and the band round it): less fill than row by row
+    rng = np.random.default_rng(0)
+    holes = np.zeros((60, 70), np.uint8)
+    for _ in range(6):
+        cv2.circle(holes, (int(rng.integers(0, 70)), int(rng.integers(0, 60))), 9, 1, -1)
+    ys, xs = np.nonzero(cv2.dilate(holes, np.ones((11, 11), np.uint8)))
+    order = dissection_order(ys, xs)
+    assert sorted(order.tolist()) == list(range(len(ys)))
+    assert _lu_fill(ys, xs, order) < 0.7 * _lu_fill(ys, xs, np.arange(len(ys)))
+    assert len(dissection_order(np.zeros(0, int), np.zeros(0, int))) == 0
 
 
 def test_colorization_matches_the_toolbox_system():
