@@ -14,6 +14,9 @@ import scipy.sparse.linalg
 from model.completers.base import as_depth, as_rgb, resize_frame
 from realdata.camera import CameraInfo
 
+ORDERINGS = ("dissection", "minimum_degree")
+"""Orders :func:`colorization_fill`'s factorization can eliminate its unknowns in."""
+
 _OFFSETS_3X3 = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
 
 
@@ -93,6 +96,7 @@ def colorization_fill(
     alpha: float = 1.0,
     tol: float = 0.05,
     scale: float = 1.0,
+    ordering: str = "dissection",
 ) -> np.ndarray:
     """Levin et al. colorization fill, as ``fill_depth_colorization.m`` of the NYU Depth v2
     toolbox (Silberman et al. 2012).
@@ -129,6 +133,10 @@ def colorization_fill(
             solution resized back bilinearly into the holes. 1 (default) = the toolbox's fill;
             0.5 solves a quarter of the unknowns, ~3-4x faster (a different fill, not an
             approximation within ``tol``: a network given it must be trained with it).
+        ordering: the order the sparse factorization eliminates the unknowns in, one of
+            :data:`ORDERINGS`: ``dissection`` (default, :func:`dissection_order`) or
+            ``minimum_degree`` (SuperLU's on A^T + A, the default until 2026-12-25): the same
+            solution, in different time (``bench/colorization_order.py``).
 
     Returns:
         (H, W) float32 metres; valid pixels keep their exact input value, holes are filled.
@@ -142,12 +150,14 @@ def colorization_fill(
         raise ValueError(f"tol must be in (0, 1), got {tol}")
     if not 0 < scale <= 1:
         raise ValueError(f"scale must be in (0, 1], got {scale}")
+    if ordering not in ORDERINGS:
+        raise ValueError(f"ordering must be one of {ORDERINGS}, got {ordering!r}")
     valid = depth > 0
     if valid.all() or not valid.any():
         return depth
     h, w = depth.shape
     if scale != 1:
-        coarse = colorization_fill(*resize_frame(rgb, depth, scale), alpha, tol)
+        coarse = colorization_fill(*resize_frame(rgb, depth, scale), alpha, tol, 1.0, ordering)
         out = depth.copy()
         up = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
         out[~valid] = np.maximum(up[~valid], 0.0)
@@ -156,8 +166,9 @@ def colorization_fill(
     holes = ~valid
     unknown = cv2.dilate(holes.astype(np.uint8), np.ones((2 * band + 1,) * 2, np.uint8)) > 0
     ys, xs = np.nonzero(unknown)
-    order = dissection_order(ys, xs)
-    ys, xs = ys[order], xs[order]  # unknowns numbered in the factorization's order
+    if ordering == "dissection":
+        order = dissection_order(ys, xs)
+        ys, xs = ys[order], xs[order]  # unknowns numbered in the factorization's order
     n = len(ys)
     index = np.full((h, w), -1, np.int64)
     index[ys, xs] = np.arange(n)
@@ -191,7 +202,7 @@ def colorization_fill(
     # default: ~2.5x).
     lu = scipy.sparse.linalg.splu(
         a.tocsc(),
-        permc_spec="NATURAL",
+        permc_spec="NATURAL" if ordering == "dissection" else "MMD_AT_PLUS_A",
         diag_pivot_thresh=0.0,
         options={"SymmetricMode": True},
     )
@@ -209,12 +220,14 @@ class ColorizationFill:
         alpha: weight of the measurement at valid pixels, default 1.0.
         tol: truncation of the solved band, default 0.05 (:func:`colorization_fill`).
         scale: fraction of the resolution it is solved at, default 1 (the toolbox's).
+        ordering: the factorization's order of the unknowns, default ``dissection``.
     """
 
     name: ClassVar[str] = "colorization"
     alpha: float = 1.0
     tol: float = 0.05
     scale: float = 1.0
+    ordering: str = "dissection"
 
     def complete(self, rgb: np.ndarray, depth_raw: np.ndarray, camera: CameraInfo) -> np.ndarray:
         return colorization_fill(rgb, depth_raw, **asdict(self))

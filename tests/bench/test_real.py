@@ -310,3 +310,23 @@ def test_fill_distance_bins_every_hole_pixel_and_enlarging_makes_far_holes(tmp_p
     assert moved > 0 and "moved (3 draws a frame)" in (o / "fill_distance.md").read_text()
     with pytest.raises(ValueError, match="--moved"):
         fill_distance.main(["--data", str(data), "--moved", "2", "--enlarge", "2"])
+
+
+def test_colorization_order_bench_times_both_orders_on_every_scored_frame(tmp_path, monkeypatch):
+    from bench import colorization_order
+
+    sets = tmp_path / "sets"
+    make_toy_dataset(sets / "transfer", scenes=2, views=1, w=64, h=48)
+    ckpt = _tiny_checkpoint(tmp_path / "net.pt", train_width=32)
+    monkeypatch.setattr(colorization_order, "TIMED_SIZE", (64, 48))  # also at full size
+    out = tmp_path / "out"
+    argv = ["--sets", str(sets), "--checkpoint", str(ckpt), "--rounds", "1", "--out", str(out)]
+    colorization_order.main(argv)
+    body = json.loads((out / "colorization_order.json").read_text())
+    sizes = {(r["frame"], r["size"]) for r in body["rows"]}
+    frames = {f for f, _ in sizes}
+    assert len(frames) == 2 and {s for _, s in sizes} == {"32x24", "64x48"}
+    assert len(body["rows"]) == 2 * len(sizes)  # both orders for each case
+    assert all(r["seconds"] > 0 for r in body["rows"])
+    assert body["max_difference_m"] < 1e-5  # the same system, the same solution
+    assert "dissection / minimum degree" in (out / "colorization_order.md").read_text()

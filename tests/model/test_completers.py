@@ -285,6 +285,14 @@ def test_colorization_matches_the_toolbox_system():
         toolbox_colorization(rgb, raw, alpha=0.5),
         atol=1e-6,
     )
+    # SuperLU's own minimum-degree order: the same system, the same solution
+    np.testing.assert_allclose(
+        colorization_fill(rgb, raw, ordering="minimum_degree"),
+        colorization_fill(rgb, raw),
+        atol=1e-7,
+    )
+    with pytest.raises(ValueError, match="ordering"):
+        colorization_fill(rgb, raw, ordering="amd")
 
 
 # --------------------------------------------------------------------------- traps
