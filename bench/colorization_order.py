@@ -1,7 +1,7 @@
 """The colorization fill's time in its two factorization orders, on every real frame.
 
     .venv/bin/python bench/colorization_order.py --sets DATA/real \
-        [--checkpoint CKPT] [--rounds 3] [--out bench/results]
+        [--checkpoint CKPT] [--rounds 3] [--network-rounds 7] [--out bench/results]
 
 :func:`model.completers.colorization_fill` solves a sparse system over the holes and a band
 of measured pixels round them; SuperLU factors it. ``ordering`` names the order it eliminates
@@ -14,10 +14,14 @@ frame's own size), and at full size on the 1280x720 D435 frame (the classical
 colorization of ``bench/real.py``). Per frame the two orders take turns for ``--rounds``
 rounds, each order's time the median of its rounds; the ratio is the baseline's (minimum
 degree) in the same process. The largest difference between their fills is reported too.
+With ``--checkpoint``, ``model predict``'s whole path on the 1280x720 frame is timed too,
+with every colorization made in each order, in rounds with the joint bilateral fill
+(``--network-rounds``, torch at ``--threads``): the issue's goal (0.5x joint bilateral) for
+the code before and after, in one process.
 
 Run it alone. Writes ``colorization_order.json`` (rows ``{"sensor", "frame", "size", "holes",
 "ordering", "seconds"}``, ``holes`` the share of hole pixels; the run's meta; the largest
-difference in metres) and ``colorization_order.md``.
+difference in metres; ``predict_seconds``) and ``colorization_order.md``.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import os
 import sys
 import time
 from collections import defaultdict
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.machine import run_meta  # noqa: E402
 from bench.real import TIMED_SIZE, scored_frames, write_results  # noqa: E402
+from model.completers import colorization, get_completer  # noqa: E402
 from model.completers.base import resize_frame  # noqa: E402
 from model.completers.colorization import ORDERINGS, colorization_fill  # noqa: E402
 
@@ -54,16 +60,60 @@ def timed(rgb: np.ndarray, depth: np.ndarray, rounds: int) -> tuple[dict[str, fl
     return {k: float(np.median(v)) for k, v in times.items()}, diff
 
 
-def run(sets: Path, checkpoint: Path | None, rounds: int) -> tuple[list[dict], float]:
-    scale_of = None
+def network_times(net, f, rounds: int) -> dict[str, float]:
+    """Median seconds of ``net.complete`` on frame ``f`` with the colorization in each order,
+    and of the joint bilateral fill, over ``rounds`` rounds of one call each (after one
+    warm-up call of each)."""
+    jb = get_completer("joint_bilateral")
+    calls = {"joint_bilateral": lambda: jb.complete(f.rgb, f.depth_raw, f.camera)}
+    for ordering in ORDERINGS:
+
+        def call(ordering=ordering):
+            with _colorization_order(ordering):
+                return net.complete(f.rgb, f.depth_raw, f.camera)
+
+        calls[f"network, {ordering}"] = call
+    times: dict[str, list[float]] = defaultdict(list)
+    for k in range(rounds + 1):
+        for name, c in calls.items():
+            t0 = time.perf_counter()
+            c()
+            if k:
+                times[name].append(time.perf_counter() - t0)
+    return {k: float(np.median(v)) for k, v in times.items()}
+
+
+@contextmanager
+def _colorization_order(ordering: str):
+    """Every colorization fill made inside in ``ordering`` (whatever its caller asks)."""
+    orig = colorization.colorization_fill
+
+    def fill(rgb, depth, *args, **kw):
+        return orig(rgb, depth, *args, **{**kw, "ordering": ordering})
+
+    colorization.colorization_fill = fill
+    try:
+        yield
+    finally:
+        colorization.colorization_fill = orig
+
+
+def run(
+    sets: Path, checkpoint: Path | None, rounds: int, net_rounds: int = 7
+) -> tuple[list[dict], float, dict[str, float]]:
+    net = scale_of = None
     if checkpoint is not None:
         from model.inference import NetworkCompleter
 
-        scale_of = NetworkCompleter(checkpoint, "cpu").scale
+        net = NetworkCompleter(checkpoint, "cpu", keep_valid=True)
+        scale_of = net.scale
     rows: list[dict] = []
     worst = 0.0
+    predict: dict[str, float] = {}
     for _set_name, f, _mask, sensor in scored_frames(sets):
         h, w = f.depth_raw.shape
+        if net is not None and (w, h) == TIMED_SIZE:
+            predict = network_times(net, f, net_rounds)
         cases = []
         s = scale_of(w, f.camera) if scale_of else 1.0
         cases.append(resize_frame(f.rgb, f.depth_raw, s) if s != 1.0 else (f.rgb, f.depth_raw))
@@ -83,10 +133,10 @@ def run(sets: Path, checkpoint: Path | None, rounds: int) -> tuple[list[dict], f
                         "seconds": round(sec, 5),
                     }
                 )
-    return rows, worst
+    return rows, worst, predict
 
 
-def markdown(rows: list[dict], meta: dict, worst: float) -> str:
+def markdown(rows: list[dict], meta: dict, worst: float, predict: dict[str, float]) -> str:
     by: dict[tuple, dict[str, float]] = defaultdict(dict)
     for r in rows:
         by[(r["sensor"], r["size"], r["frame"])][r["ordering"]] = r["seconds"]
@@ -121,6 +171,21 @@ def markdown(rows: list[dict], meta: dict, worst: float) -> str:
         f"{np.median(all_ratios):.2f} (range {min(all_ratios):.2f}-{max(all_ratios):.2f}).",
         "",
     ]
+    if predict:
+        jb = predict["joint_bilateral"]
+        lines += [
+            f"## `model predict`'s path on the {TIMED_SIZE[0]}x{TIMED_SIZE[1]} frame, "
+            "the colorization in each order",
+            "",
+            f"`--checkpoint` through `NetworkCompleter` (measured pixels kept), the median of "
+            f"{meta['network_rounds']} rounds of one call each, in turns with the joint "
+            "bilateral fill.",
+            "",
+            "| method | seconds (median) | / joint bilateral |",
+            "|---|---:|---:|",
+            *(f"| {k} | {v:.3f} | {v / jb:.2f} |" for k, v in predict.items()),
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -129,23 +194,32 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--sets", type=Path, required=True, help="bench/real_set.py's output")
     p.add_argument("--checkpoint", type=Path, help="a network whose pixel scale to solve at")
     p.add_argument("--rounds", type=int, default=3, help="turns of each order per frame")
+    p.add_argument(
+        "--network-rounds", type=int, default=7, help="rounds of the timed network calls"
+    )
+    p.add_argument("--threads", type=int, default=2, help="torch threads for the network")
     p.add_argument("--out", type=Path, default=Path("bench/results"))
     args = p.parse_args(argv)
-    if args.rounds < 1:
-        p.error(f"--rounds must be >= 1, got {args.rounds}")
+    if args.rounds < 1 or args.network_rounds < 1:
+        p.error("--rounds and --network-rounds must be >= 1")
+    import torch
+
+    torch.set_num_threads(args.threads)
     load_before = [round(x, 2) for x in os.getloadavg()]
-    rows, worst = run(args.sets, args.checkpoint, args.rounds)
+    rows, worst, predict = run(args.sets, args.checkpoint, args.rounds, args.network_rounds)
     if not rows:
         p.error(f"{args.sets}: no scored frames (bench/real_set.py builds them)")
     meta = run_meta(
         "bench/colorization_order.py",
         argv,
         rounds=args.rounds,
+        network_rounds=args.network_rounds,
+        threads=args.threads,
         load_before=load_before,
         load_after=[round(x, 2) for x in os.getloadavg()],
     )
-    body = {"meta": meta, "max_difference_m": worst, "rows": rows}
-    write_results(args.out, "colorization_order", body, markdown(rows, meta, worst))
+    body = {"meta": meta, "max_difference_m": worst, "rows": rows, "predict_seconds": predict}
+    write_results(args.out, "colorization_order", body, markdown(rows, meta, worst, predict))
 
 
 if __name__ == "__main__":

@@ -321,7 +321,7 @@ def test_colorization_order_bench_times_both_orders_on_every_scored_frame(tmp_pa
     monkeypatch.setattr(colorization_order, "TIMED_SIZE", (64, 48))  # also at full size
     out = tmp_path / "out"
     argv = ["--sets", str(sets), "--checkpoint", str(ckpt), "--rounds", "1", "--out", str(out)]
-    colorization_order.main(argv)
+    colorization_order.main([*argv, "--network-rounds", "1"])
     body = json.loads((out / "colorization_order.json").read_text())
     sizes = {(r["frame"], r["size"]) for r in body["rows"]}
     frames = {f for f, _ in sizes}
@@ -330,3 +330,17 @@ def test_colorization_order_bench_times_both_orders_on_every_scored_frame(tmp_pa
     assert all(r["seconds"] > 0 for r in body["rows"])
     assert body["max_difference_m"] < 1e-5  # the same system, the same solution
     assert "dissection / minimum degree" in (out / "colorization_order.md").read_text()
+    # the network's path timed with each order, beside the joint bilateral fill
+    assert set(body["predict_seconds"]) == {
+        "joint_bilateral",
+        "network, dissection",
+        "network, minimum_degree",
+    }
+    assert all(v > 0 for v in body["predict_seconds"].values())
+    # the order reaches the fills the network path makes (an unknown one is refused there)
+    depth = np.full((8, 9), 1.0, np.float32)
+    depth[3:5, 3:5] = 0
+    with colorization_order._colorization_order("bogus"), pytest.raises(ValueError, match="bogus"):
+        colorization_order.get_completer("colorization").complete(
+            np.zeros((8, 9, 3), np.uint8), depth, None
+        )
