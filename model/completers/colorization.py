@@ -56,9 +56,9 @@ def dissection_order(ys: np.ndarray, xs: np.ndarray, leaf: int = 8) -> np.ndarra
     level at once), until a box covers at most ``leaf`` pixel positions; the pixels on a
     dividing line come after both halves it divides (no 8-neighbour stencil reaches across a
     line one pixel wide, so eliminating the halves first fills in nothing between them).
-    On the 466 x 262 D435 frame of ``bench/real.py`` (52k unknowns) the factorization in
-    this order takes ~0.12 s where SuperLU's minimum degree on A^T + A took ~0.18 s, its
-    own ordering included (AMD EPYC, 2 cores), for the same solution to ~1e-13 m.
+    On the 466 x 262 D435 frame of ``bench/real.py`` (52k unknowns) the whole fill takes
+    0.163 s in this order against 0.217 s with SuperLU's minimum degree on A^T + A, for the
+    same solution (``bench/colorization_order.py``, AMD EPYC, 2 cores, alone).
     """
     ys = np.asarray(ys, np.int64)
     xs = np.asarray(xs, np.int64)
@@ -117,11 +117,11 @@ def colorization_fill(
     the network's (466 px wide): at most 0.36 mm at a pixel, at most 0.0024 mm in a frame's
     holes on average; the D435 frame at 466 x 262 (22% holes) 0.16 s against 0.25 s (AMD EPYC,
     2 cores, alone; the sparse factorization is most of it). Since 2026-12-25 factored in the
-    order of :func:`dissection_order`: the same solution (to 1e-6 m, float32) at 0.5-0.9x the
-    time of minimum degree on those frames (beside a training; ``bench/real.py`` times it
-    alone). Measured on a 2-core CPU (shared, load ~1.5) at tol = 1e-3 before that: 640 x 480
-    with 15% holes in blobs 1.0-1.2 s, the D415 640 x 360 frame with 24% holes ~1.4 s (the
-    full system with spsolve's defaults: ~9 s at 640 x 480).
+    order of :func:`dissection_order`: the same solution (to 1e-6 m, float32) at 0.72-0.96x
+    the time of minimum degree on those frames (median 0.87; the D435 at 466 x 262 0.75x;
+    ``bench/colorization_order.py``, alone). Measured on a 2-core CPU (shared, load ~1.5) at
+    tol = 1e-3 before that: 640 x 480 with 15% holes in blobs 1.0-1.2 s, the D415 640 x 360
+    frame with 24% holes ~1.4 s (the full system with spsolve's defaults: ~9 s at 640 x 480).
 
     Args:
         rgb: (H, W, 3) uint8 image registered to the depth.
