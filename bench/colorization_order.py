@@ -31,7 +31,6 @@ import os
 import sys
 import time
 from collections import defaultdict
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +38,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.machine import run_meta  # noqa: E402
-from bench.real import TIMED_SIZE, scored_frames, write_results  # noqa: E402
+from bench.real import TIMED_SIZE, scored_frames, seconds, write_results  # noqa: E402
 from model.completers import colorization, get_completer  # noqa: E402
 from model.completers.base import resize_frame  # noqa: E402
 from model.completers.colorization import ORDERINGS, colorization_fill  # noqa: E402
@@ -60,46 +59,42 @@ def timed(rgb: np.ndarray, depth: np.ndarray, rounds: int) -> tuple[dict[str, fl
     return {k: float(np.median(v)) for k, v in times.items()}, diff
 
 
+class _InOrder:
+    """``net`` with every colorization fill it makes in ``ordering`` (whatever it asks)."""
+
+    def __init__(self, net, ordering: str):
+        self.net, self.ordering = net, ordering
+
+    def complete(self, rgb, depth_raw, camera):
+        orig = colorization.colorization_fill
+
+        def fill(rgb, depth, *args, **kw):
+            return orig(rgb, depth, *args, **{**kw, "ordering": self.ordering})
+
+        colorization.colorization_fill = fill
+        try:
+            return self.net.complete(rgb, depth_raw, camera)
+        finally:
+            colorization.colorization_fill = orig
+
+
 def network_times(net, f, rounds: int) -> dict[str, float]:
     """Median seconds of ``net.complete`` on frame ``f`` with the colorization in each order,
     and of the joint bilateral fill, over ``rounds`` rounds of one call each (after one
     warm-up call of each)."""
-    jb = get_completer("joint_bilateral")
-    calls = {"joint_bilateral": lambda: jb.complete(f.rgb, f.depth_raw, f.camera)}
-    for ordering in ORDERINGS:
-
-        def call(ordering=ordering):
-            with _colorization_order(ordering):
-                return net.complete(f.rgb, f.depth_raw, f.camera)
-
-        calls[f"network, {ordering}"] = call
+    methods = {"joint_bilateral": get_completer("joint_bilateral")}
+    methods |= {f"network, {o}": _InOrder(net, o) for o in ORDERINGS}
     times: dict[str, list[float]] = defaultdict(list)
     for k in range(rounds + 1):
-        for name, c in calls.items():
-            t0 = time.perf_counter()
-            c()
+        for name, c in methods.items():
+            dt = seconds(c, f)
             if k:
-                times[name].append(time.perf_counter() - t0)
+                times[name].append(dt)
     return {k: float(np.median(v)) for k, v in times.items()}
 
 
-@contextmanager
-def _colorization_order(ordering: str):
-    """Every colorization fill made inside in ``ordering`` (whatever its caller asks)."""
-    orig = colorization.colorization_fill
-
-    def fill(rgb, depth, *args, **kw):
-        return orig(rgb, depth, *args, **{**kw, "ordering": ordering})
-
-    colorization.colorization_fill = fill
-    try:
-        yield
-    finally:
-        colorization.colorization_fill = orig
-
-
 def run(
-    sets: Path, checkpoint: Path | None, rounds: int, net_rounds: int = 7
+    sets: Path, checkpoint: Path | None, rounds: int, net_rounds: int
 ) -> tuple[list[dict], float, dict[str, float]]:
     net = scale_of = None
     if checkpoint is not None:

@@ -70,14 +70,14 @@ def dissection_order(ys: np.ndarray, xs: np.ndarray, leaf: int = 8) -> np.ndarra
     area = int((y1[0] - y0[0]) * (x1[0] - x0[0]))
     levels = max(0, math.ceil(math.log2(max(area / leaf, 1.0))))
     path = np.zeros(n, np.int64)  # the halves taken, one bit a level
-    depth = np.full(n, levels, np.int64)  # the level of the line a pixel is on (levels: none)
+    level = np.full(n, levels, np.int64)  # the level of the line a pixel is on (levels: none)
     active = np.ones(n, bool)
     for d in range(levels):
         across_x = (x1 - x0) >= (y1 - y0)
         mid = np.where(across_x, (x0 + x1) // 2, (y0 + y1) // 2)
         coord = np.where(across_x, xs, ys)
         line = active & (coord == mid)
-        depth[line] = d
+        level[line] = d
         active &= ~line
         right = coord > mid
         path = np.where(active, 2 * path + right, path)
@@ -86,8 +86,8 @@ def dissection_order(ys: np.ndarray, xs: np.ndarray, leaf: int = 8) -> np.ndarra
         y0 = np.where(active & ~across_x & right, mid + 1, y0)
         y1 = np.where(active & ~across_x & ~right, mid, y1)
     # Post-order of the tree of boxes: by the end of a node's span of leaves, deeper first.
-    end = (path + 1) << (levels - depth)
-    return np.argsort(end * (levels + 1) + (levels - depth), kind="stable")
+    end = (path + 1) << (levels - level)
+    return np.argsort(end * (levels + 1) + (levels - level), kind="stable")
 
 
 def colorization_fill(

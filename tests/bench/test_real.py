@@ -340,7 +340,7 @@ def test_colorization_order_bench_times_both_orders_on_every_scored_frame(tmp_pa
     # the order reaches the fills the network path makes (an unknown one is refused there)
     depth = np.full((8, 9), 1.0, np.float32)
     depth[3:5, 3:5] = 0
-    with colorization_order._colorization_order("bogus"), pytest.raises(ValueError, match="bogus"):
-        colorization_order.get_completer("colorization").complete(
-            np.zeros((8, 9, 3), np.uint8), depth, None
-        )
+    with pytest.raises(ValueError, match="bogus"):
+        colorization_order._InOrder(
+            colorization_order.get_completer("colorization"), "bogus"
+        ).complete(np.zeros((8, 9, 3), np.uint8), depth, None)
