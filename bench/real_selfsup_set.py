@@ -122,12 +122,19 @@ def write_selfsup_set(
     fx: float,
     hide: Sequence[Path] = (),
     hide_seen_m: float | None = None,
+    val_holes: bool = False,
 ) -> int:
     """Write the frames of ``imported/<sensor>`` for each of ``sensors`` to ``out``; returns
-    how many were written. With ``hide`` (scoring sets) the pixels they score on a frame are
-    removed from that frame first (:func:`scored_truth`), and with ``hide_seen_m`` too the
-    pixels that see them from another frame of its dataset (:func:`seen_elsewhere`). A
-    missing dataset raises (it names the folder) before anything is written."""
+    how many training frames were written. With ``hide`` (scoring sets) the pixels they score
+    on a frame are removed from that frame first (:func:`scored_truth`), and with
+    ``hide_seen_m`` too the pixels that see them from another frame of its dataset
+    (:func:`seen_elsewhere`). With ``val_holes`` each frame also gets a ``val`` view
+    ``<view>_selfval``: its own holes mirrored top to bottom laid over what is left of it
+    (:func:`selfval_pixels`; truth = its own depth there), pixels the ``train`` view then
+    loses in input and truth alike (with ``hide_seen_m``, also those that see them from
+    another frame): a validation a user has on their camera's frames without truth, for
+    choosing a tuning's checkpoint. A missing dataset raises (it names the folder) before
+    anything is written."""
     if hide_seen_m is not None and not hide:
         raise ValueError("hide_seen_m needs hide (the scoring sets whose pixels to hide)")
     for name in sensors:
@@ -147,10 +154,17 @@ def write_selfsup_set(
             _checked(f, truth, hide, imported / name)
             for f in iter_frames(imported / name, on_error=report_broken_frame)
         )
-        seen = {}
+        seen: dict[str, np.ndarray] = {}
+        seen_val: dict[str, np.ndarray] = {}
         if hide_seen_m is not None:  # needs every frame of the dataset at once
             posed = {frame_key(f): f for f in frames}
             seen = seen_elsewhere(posed, {k: truth[k] for k in posed if k in truth}, hide_seen_m)
+            if val_holes:
+                val_truth = {}
+                for k, f in posed.items():
+                    left = _without(f.depth_raw, _gone(k, truth, seen))
+                    val_truth[k] = np.where(selfval_pixels(f.depth_raw, left), left, 0.0)
+                seen_val = seen_elsewhere(posed, val_truth, hide_seen_m)
             frames = posed.values()
         for f in frames:
             key = frame_key(f)
@@ -158,14 +172,30 @@ def write_selfsup_set(
             scene = name if f.record.scene == name else f"{name}__{f.record.scene}"
             if writer.has(f"{scene}/{f.record.view}"):
                 continue
-            depth = f.depth_raw
-            gone = truth[key] > 0 if key in truth else None
-            if key in seen:
-                gone = seen[key] if gone is None else gone | seen[key]
-            if gone is not None:
-                depth = np.where(gone, 0.0, depth).astype(np.float32)
-            rgb, depth = resize_frame(f.rgb, depth, fx / f.camera.intrinsics.fx)
+            gone = _gone(key, truth, seen)
+            depth = _without(f.depth_raw, gone)
+            hidden = {"hidden": _hidden_note(hide, hide_seen_m)} if gone is not None else {}
+            scale = fx / f.camera.intrinsics.fx
             cam = f.camera
+            if val_holes:
+                val = selfval_pixels(f.depth_raw, depth)
+                if val.any() and not writer.has(f"{scene}/{f.record.view}_selfval"):
+                    rgb, gt = resize_frame(f.rgb, depth, scale)
+                    _, raw = resize_frame(f.rgb, _without(depth, val), scale)
+                    writer.add_view(
+                        scene=scene,
+                        view=f"{f.record.view}_selfval",
+                        split="val",
+                        rgb=rgb,
+                        depth_raw=raw,
+                        depth_gt=gt,
+                        camera=_resized_camera(cam, gt.shape, {**hidden, "truth": SELFVAL_TRUTH}),
+                    )
+                out_val = val | seen_val[key] if key in seen_val else val
+                depth = _without(depth, out_val)
+                note = hidden.get("hidden")
+                hidden = {"hidden": f"{note}; {SELFVAL_HIDDEN}" if note else SELFVAL_HIDDEN}
+            rgb, depth = resize_frame(f.rgb, depth, scale)
             writer.add_view(
                 scene=scene,
                 view=f.record.view,
@@ -173,19 +203,47 @@ def write_selfsup_set(
                 rgb=rgb,
                 depth_raw=depth,
                 depth_gt=depth.copy(),
-                camera=CameraInfo(
-                    cam.intrinsics.resized(depth.shape[1], depth.shape[0]),
-                    cam.T_world_cam,
-                    cam.depth_scale,
-                    {
-                        **cam.sensor,
-                        "truth": "none: its own measurement (hole transfer)",
-                        **({"hidden": _hidden_note(hide, hide_seen_m)} if gone is not None else {}),
-                    },
+                camera=_resized_camera(
+                    cam,
+                    depth.shape,
+                    {"truth": "none: its own measurement (hole transfer)", **hidden},
                 ),
             )
             n += 1
     return n
+
+
+OWN_TRUTH = "none: its own measurement (hole transfer)"
+SELFVAL_TRUTH = "its own depth under its own holes mirrored top to bottom (self-validation)"
+SELFVAL_HIDDEN = "the pixels of its self-validation view <view>_selfval"
+
+
+def selfval_pixels(measured: np.ndarray, left: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the pixels a frame's self-validation scores, its own holes (``measured``
+    <= 0, as it came off the camera) mirrored top to bottom, where ``left`` (what is left of
+    its depth after hiding, metres) has depth. Mirrored top to bottom, a stereo camera's band
+    stays at its side of the image and falls mostly on the band itself (no truth there): the
+    pixels scored are the object and surface holes, moved."""
+    return np.flipud(~(measured > 0)) & (left > 0)
+
+
+def _gone(key: str, truth: dict, seen: dict) -> np.ndarray | None:
+    """The pixels hidden from frame ``key``: scored truth, and those seeing it elsewhere."""
+    gone = truth[key] > 0 if key in truth else None
+    if key in seen:
+        gone = seen[key] if gone is None else gone | seen[key]
+    return gone
+
+
+def _without(depth: np.ndarray, gone: np.ndarray | None) -> np.ndarray:
+    return depth if gone is None else np.where(gone, 0.0, depth).astype(np.float32)
+
+
+def _resized_camera(cam: CameraInfo, hw: tuple[int, int], notes: dict) -> CameraInfo:
+    return CameraInfo(
+        cam.intrinsics.resized(hw[1], hw[0]), cam.T_world_cam, cam.depth_scale,
+        {**cam.sensor, **notes},
+    )  # fmt: skip
 
 
 def _checked(f: Frame, truth: dict[str, np.ndarray], hide: Sequence[Path], root: Path) -> Frame:
@@ -220,8 +278,14 @@ def main(argv: list[str] | None = None) -> int:
         "--hide-seen", type=float, default=None, metavar="TOL_M",
         help="with --hide, also remove the pixels that see a scored pixel from another frame",
     )  # fmt: skip
+    ap.add_argument(
+        "--val-holes", action="store_true",
+        help="also write each frame's self-validation view (its own holes mirrored top to bottom)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
-    n = write_selfsup_set(args.imported, args.sensors, args.out, args.fx, args.hide, args.hide_seen)
+    n = write_selfsup_set(
+        args.imported, args.sensors, args.out, args.fx, args.hide, args.hide_seen, args.val_holes
+    )
     print(f"{args.out}: {n} frames written", file=sys.stderr)
     return 0
 

@@ -16,6 +16,11 @@
 # the pile network (docs/experiments.md, "tuned on its own frames from the pile network"):
 #   START=runs/choice3/checkpoints/best.pt OUT=runs/own_pile SEED=0 HELD="$ALL" \
 #     EXTRA="data.augment.transfer_in_place=1.0" docs/experiments/real_own.sh
+# SELFVAL=1 gives each own frame a self-validation view (bench/real_selfsup_set.py
+# --val-holes: its own holes mirrored top to bottom, those pixels removed from training),
+# validates on it every 50 steps (the pile at val weight 0, still reported) and so keeps as
+# best.pt the checkpoint a user could choose on their camera's frames without truth;
+# CKPT=best scores best.pt instead of last.pt.
 set -euo pipefail
 REAL=${REAL:-runs/real}
 INIT=${INIT:-runs/loso}
@@ -26,14 +31,26 @@ BIN=.venv/bin
 SEED=${SEED:-0}
 PILE_DEGRADE=${PILE_DEGRADE:+, redegrade_config: $PILE_DEGRADE}
 PILE_WEIGHT=${PILE_WEIGHT:-1.0}
+CKPT=${CKPT:-last}
+setargs=()
+pile_val=""
+own_val=0.0
+if [ -n "${SELFVAL:-}" ]; then
+  setargs=(--val-holes)
+  pile_val=", val_weight: 0.0"
+  own_val=1.0
+  EXTRA="eval.region=holes eval.every=50 ${EXTRA:-}"
+fi
 read -r -a EXTRA <<< "${EXTRA:-}"
 read -r -a HELD <<< "${HELD:-d435 sevenscenes}"
 for held in "${HELD[@]}"; do
   "$BIN/python" bench/real_selfsup_set.py --imported "$REAL/imported" --sensors "$held" \
-    --hide "$REAL/transfer" "$REAL/sevenscenes_fused" --hide-seen 0.02 --out "$OUT/sets/$held"
+    --hide "$REAL/transfer" "$REAL/sevenscenes_fused" --hide-seen 0.02 --out "$OUT/sets/$held" \
+    ${setargs[@]+"${setargs[@]}"}
   sources="data.sources=[{path: $PILE, domain: synthetic, weight: $PILE_WEIGHT,"
-  sources+=" redegrade: true$PILE_DEGRADE},"
-  sources+=" {path: $OUT/sets/$held, domain: real, weight: 1.0, val_weight: 0.0, transfer_holes: 1.0}"
+  sources+=" redegrade: true$PILE_DEGRADE$pile_val},"
+  sources+=" {path: $OUT/sets/$held, domain: real, weight: 1.0, val_weight: $own_val,"
+  sources+=" transfer_holes: 1.0}"
   if [ -n "${OTHERS:-}" ]; then
     sources+=", {path: $INIT/sets/$held, domain: real_others, weight: $OTHERS, val_weight: 0.0,"
     sources+=" transfer_holes: 1.0}"
@@ -47,5 +64,5 @@ for held in "${HELD[@]}"; do
   fi
 done
 args=()
-for held in "${HELD[@]}"; do args+=("$held=$OUT/$held/checkpoints/last.pt"); done
+for held in "${HELD[@]}"; do args+=("$held=$OUT/$held/checkpoints/$CKPT.pt"); done
 "$BIN/python" bench/real_loso.py --sets "$REAL" --checkpoints "${args[@]}" --out "$RESULTS"

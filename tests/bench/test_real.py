@@ -344,3 +344,63 @@ def test_colorization_order_bench_times_both_orders_on_every_scored_frame(tmp_pa
         colorization_order._InOrder(
             colorization_order.get_completer("colorization"), "bogus"
         ).complete(np.zeros((8, 9, 3), np.uint8), depth, None)
+
+
+def test_selfval_bench_scores_every_step_and_names_the_self_validations_choice(tmp_path):
+    """A tiny tuning on one camera's own frames with self-validation views (validated and
+    kept every 2 steps): every step checkpoint is scored on that camera's rows as
+    bench/real_loso.py scores a checkpoint, beside its self-validation from eval.jsonl; the
+    summary's chosen step is the lowest self-validation."""
+    from bench import real_loso, real_selfval
+    from bench.real_selfsup_set import write_selfsup_set
+    from model.data import AugmentConfig, DataConfig, SourceConfig
+    from model.train import EvalConfig, OptimConfig, TrainConfig, train
+    from realdata.frames import iter_frames
+
+    sets, _ = _two_sensor_sets(tmp_path)
+    fx = next(iter_frames(sets / "imported" / "a")).camera.intrinsics.fx / 2
+    own = tmp_path / "own"
+    write_selfsup_set(sets / "imported", ["a"], own, fx, val_holes=True)
+    cfg = TrainConfig(
+        model=ModelConfig(width=0.25),
+        optim=OptimConfig(steps=4, batch_size=2, lr=2e-3, warmup_steps=1),
+        data=DataConfig(
+            sources=(SourceConfig(str(own), domain="real", transfer_holes=1.0),),
+            augment=AugmentConfig(hflip=False, crop_hw=(16, 16)),
+        ),
+        eval=EvalConfig(every=2, region="holes"),
+        log_every=2,
+        checkpoint_every=2,
+        keep_every=2,
+        tensorboard=False,
+    )
+    run = tmp_path / "run"
+    train(cfg, None, run, device="cpu")
+    out = tmp_path / "out"
+    argv = ["--sets", str(sets), "--runs", f"a={run}", "--out", str(out), "--threads", "1"]
+    assert real_selfval.main(argv) == 0
+    body = json.loads((out / "real_selfval.json").read_text())
+    evals = {json.loads(x)["step"]: json.loads(x) for x in (run / "eval.jsonl").open()}
+    rows = body["rows"]
+    assert sorted(r["step"] for r in rows) == [2, 4] and {r["set"] for r in rows} == {"transfer"}
+    for r in rows:
+        want = evals[r["step"]]["domains"]["real"]["holes_MAE"] * 1000
+        np.testing.assert_allclose(r["selfval_mm"], want, rtol=1e-9)
+        ckpt = run / "checkpoints" / f"step_{r['step']:07d}.pt"
+        loso = tmp_path / f"loso{r['step']}"
+        assert real_loso.main(["--sets", str(sets), "--checkpoints", f"a={ckpt}",
+                               "--out", str(loso)]) == 0  # fmt: skip
+        ref = json.loads((loso / "real_loso.json").read_text())["rows"]
+        net = next(x for x in ref if x["method"] == real.NETWORK and x["set"] == "transfer")
+        np.testing.assert_allclose(r["mae_mm"], net["mae_mm"], rtol=1e-5)
+        best = min(x["mae_mm"] for x in ref if x["method"] in real.CLASSICAL)
+        np.testing.assert_allclose(body["summary"][0]["best_classical_mm"], best, rtol=1e-6)
+    s = body["summary"][0]
+    assert s["chosen_step"] == min(rows, key=lambda r: r["selfval_mm"])["step"]
+    assert s["last_step"] == 4 and s["oracle_mm"] == min(r["mae_mm"] for r in rows)
+    assert "Chosen below last on" in (out / "real_selfval.md").read_text()
+    bare = tmp_path / "bare"
+    (bare / "checkpoints").mkdir(parents=True)
+    (bare / "eval.jsonl").write_text("")
+    with pytest.raises(FileNotFoundError, match="keep_every"):
+        real_selfval.main(["--sets", str(sets), "--runs", f"a={bare}"])

@@ -16,6 +16,27 @@ from realdata.frames import iter_frames
 from realdata.toy import make_toy_dataset
 
 
+def _one_pose(seed: int, h: int, w: int):
+    """(depth (h, w) metres near 1 m, RGB, camera at the identity pose, fx 50 px)."""
+    from realdata.camera import CameraInfo, Intrinsics
+
+    rng = np.random.default_rng(seed)
+    depth = (1.0 + 0.2 * rng.random((h, w))).astype(np.float32)
+    rgb = rng.integers(0, 255, (h, w, 3), dtype=np.uint8)
+    cam = CameraInfo(Intrinsics(50.0, 50.0, (w - 1) / 2, (h - 1) / 2, w, h), np.eye(4), 0.001)
+    return depth, rgb, cam
+
+
+def _write_views(root, depths: dict, rgb, cam) -> None:
+    """One scene ``cam`` of views named as ``depths``' keys, their measured depth its values."""
+    from realdata.frames import DatasetWriter
+
+    writer = DatasetWriter(root, name="cam", domain="real", generator={"t": 1})
+    for view, d in depths.items():
+        writer.add_view(scene="cam", view=view, split="val", rgb=rgb, depth_raw=d,
+                        depth_gt=np.zeros_like(d), camera=cam)  # fmt: skip
+
+
 def test_frames_are_resized_to_the_network_scale_with_their_depth_as_truth(tmp_path):
     imported = tmp_path / "imported"
     make_toy_dataset(imported / "cam", scenes=2, views=2, w=64, h=48, seed=3)
@@ -84,22 +105,15 @@ def test_hide_seen_removes_the_pixels_that_see_a_scored_point_from_another_frame
     """Two frames of one scene from the same pose: holes laid on the first only. With
     ``hide_seen_m`` the second loses the pixels that show the first's scored points (at most
     one pixel beyond them), without it keeps them; a far-off depth is not the same point."""
-    from realdata.camera import CameraInfo, Intrinsics
     from realdata.frames import DatasetWriter
     from realdata.hole_transfer import HoleMask, write_transfer_dataset
 
     h, w = 48, 64
-    rng = np.random.default_rng(1)
-    depth = (1.0 + 0.2 * rng.random((h, w))).astype(np.float32)
-    rgb = rng.integers(0, 255, (h, w, 3), dtype=np.uint8)
-    cam = CameraInfo(Intrinsics(50.0, 50.0, (w - 1) / 2, (h - 1) / 2, w, h), np.eye(4), 0.001)
+    depth, rgb, cam = _one_pose(1, h, w)
     imported = tmp_path / "imported"
-    writer = DatasetWriter(imported / "cam", name="cam", domain="real", generator={"t": 1})
     far = depth.copy()
     far[:, : w // 2] += 0.5  # the left half of the second frame sees something else
-    for view, d in (("0", depth), ("1", far)):
-        writer.add_view(scene="cam", view=view, split="val", rgb=rgb, depth_raw=d,
-                        depth_gt=np.zeros_like(d), camera=cam)  # fmt: skip
+    _write_views(imported / "cam", {"0": depth, "1": far}, rgb, cam)
     first = next(f for f in iter_frames(imported / "cam") if f.record.view == "0")
     holes = np.zeros((h, w), bool)
     holes[10:20, 5:60] = True
@@ -149,3 +163,67 @@ def test_hide_seen_removes_the_pixels_that_see_a_scored_point_from_another_frame
     assert rows["cam__1"]["scored_px"] == 0
     with pytest.raises(ValueError, match="needs hide"):
         write_selfsup_set(imported, ["cam"], tmp_path / "x", fx, hide_seen_m=0.02)
+
+
+def test_val_holes_write_a_selfval_view_whose_scored_pixels_no_train_view_holds(tmp_path):
+    """Each frame gets a ``val`` view scored on its own holes mirrored top to bottom over its
+    measured depth (truth: that depth); its ``train`` view has lost exactly those pixels; the
+    trainer's validation split reads the val views; a second call writes nothing twice."""
+    imported = tmp_path / "imported"
+    make_toy_dataset(imported / "cam", scenes=2, views=1, w=64, h=48, seed=3)
+    src = {f.record.scene: f for f in iter_frames(imported / "cam")}
+    fx = next(iter(src.values())).camera.intrinsics.fx  # the frames' own scale
+    out = tmp_path / "own"
+    assert write_selfsup_set(imported, ["cam"], out, fx, val_holes=True) == 2
+    assert write_selfsup_set(imported, ["cam"], out, fx, val_holes=True) == 0
+    frames = {(f.record.scene, f.record.view): f for f in iter_frames(out)}
+    assert sorted(f.record.split for f in frames.values()) == ["train", "train", "val", "val"]
+    for scene, g in src.items():
+        v = frames[(f"cam__{scene}", f"{g.record.view}_selfval")]
+        t = frames[(f"cam__{scene}", g.record.view)]
+        measured = g.depth_raw > 0
+        want = np.flipud(~measured) & measured
+        assert want.sum() > 20
+        np.testing.assert_array_equal((v.depth_raw <= 0) & (v.depth_gt > 0), want)
+        np.testing.assert_allclose(v.depth_gt[measured], g.depth_raw[measured], atol=1e-3)
+        assert (t.depth_raw[want] == 0).all() and (t.depth_gt[want] == 0).all()
+        keep = measured & ~want
+        np.testing.assert_allclose(t.depth_raw[keep], g.depth_raw[keep], atol=1e-3)
+        assert "self-validation" in t.camera.sensor["hidden"]
+    assert len(MixedDataset([SourceConfig(str(out))], "val")) == 2
+    assert len(MixedDataset([SourceConfig(str(out))], "train")) == 2
+
+
+def test_val_holes_with_hide_seen_hide_the_selfval_points_from_the_other_frames(tmp_path):
+    """Two frames of one scene from one pose: the first has a hole block, so its self-
+    validation scores the mirrored block; with ``hide_seen_m`` the second frame's train view
+    loses the pixels showing those points, and the scoring set's pixels as before."""
+    from realdata.hole_transfer import HoleMask, write_transfer_dataset
+
+    h, w = 48, 64
+    depth, rgb, cam = _one_pose(2, h, w)
+    imported = tmp_path / "imported"
+    holed = depth.copy()
+    holed[4:8, 10:30] = 0.0  # mirrored: rows 40-43
+    _write_views(imported / "cam", {"0": holed, "1": depth}, rgb, cam)
+    first = next(f for f in iter_frames(imported / "cam") if f.record.view == "0")
+    scored = np.zeros((h, w), bool)
+    scored[20:24, 40:60] = True
+    transfer = tmp_path / "transfer"
+    write_transfer_dataset([("cam", first)], [HoleMask("m", "other", scored)], transfer)
+    out = tmp_path / "own"
+    write_selfsup_set(imported, ["cam"], out, 50.0, hide=[transfer], hide_seen_m=0.02,
+                      val_holes=True)  # fmt: skip
+    got = {f.record.view: f for f in iter_frames(out)}
+    assert sorted(got) == ["0", "0_selfval", "1"]  # the second frame has no holes to mirror
+    val = np.zeros((h, w), bool)
+    val[40:44, 10:30] = True
+    v = got["0_selfval"]
+    np.testing.assert_array_equal((v.depth_raw <= 0) & (v.depth_gt > 0), val)
+    assert (v.depth_gt[scored] == 0).all()  # the scoring set's pixels stay hidden
+    second = got["1"].depth_raw <= 0
+    assert second[val].all() and second[scored].all()  # both seen from the second frame
+    near = np.zeros((h, w), bool)
+    near[39:45, 9:31] = True
+    near[19:25, 39:61] = True
+    assert not second[~near].any()  # nothing else
