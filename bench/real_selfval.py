@@ -16,8 +16,10 @@ self-validation); the report sets it against the last step (what ``real_own.sh``
 against the step that would have been best on the rows (which no user can know).
 
 Writes ``real_selfval.json`` (rows ``{"run", "sensor_set", "step", "selfval_mm",
-"pile_parts_holes_mm", "set", "mae_mm", "pixels"}`` and the classical rows ``{"set",
-"sensor", "method", "mae_mm", "pixels"}``) and ``real_selfval.md``.
+"pile_parts_holes_mm", "set", "mae_mm", "pixels"}``, the classical rows ``{"set",
+"sensor", "method", "mae_mm", "pixels"}`` and a summary per run and set, with every classical
+completer's MAE on the run's own self-validation views beside its chosen step's) and
+``real_selfval.md``.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -38,6 +41,7 @@ from bench.machine import run_meta  # noqa: E402
 from bench.real import CLASSICAL, held_out_sensors, scored_frames, write_results  # noqa: E402
 from model.completers import get_completer  # noqa: E402
 from model.inference import NetworkCompleter  # noqa: E402
+from realdata.frames import iter_frames, report_broken_frame  # noqa: E402
 
 STEP_FILE = re.compile(r"step_(\d+)\.pt$")
 
@@ -89,6 +93,29 @@ def evaluations(run: Path) -> dict[int, dict[str, float]]:
     return out
 
 
+def selfval_classical(run: Path) -> dict[str, float]:
+    """Method -> holes MAE (mm) of every classical completer on the self-validation views of
+    ``run`` (the ``val`` frames of its ``real`` sources of val weight > 0, read from its
+    ``config.yaml``), pooled: what a user compares the tuning's self-validation with."""
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    roots = [Path(s["path"]) for s in cfg["config"]["data"]["sources"]
+             if s.get("domain") == "real" and s.get("val_weight", 1.0) > 0]  # fmt: skip
+    acc: dict[str, list[float]] = defaultdict(lambda: [0.0, 0])
+    completers = {m: get_completer(m) for m in CLASSICAL}
+    for root in roots:
+        for f in iter_frames(root, on_error=report_broken_frame):
+            mask = (f.depth_raw <= 0) & (f.depth_gt > 0)
+            if f.record.split != "val" or not mask.any():
+                continue
+            for method, c in completers.items():
+                err = np.abs(c.complete(f.rgb, f.depth_raw, f.camera)[mask] - f.depth_gt[mask])
+                acc[method][0] += float(err.sum())
+                acc[method][1] += int(err.size)
+    if not acc:
+        raise ValueError(f"{run}/config.yaml: no self-validation views in its real sources")
+    return {m: t / k * 1000 for m, (t, k) in acc.items()}
+
+
 def run(sets: Path, runs: list[tuple[str, Path]], device: str) -> tuple[list[dict], list[dict]]:
     """(network rows, classical rows): every step checkpoint of every run scored on its
     dataset's frames of the scoring sets, pooled per set; the classical completers once."""
@@ -135,9 +162,14 @@ def spearman(a: list[float], b: list[float]) -> float:
     return float(np.corrcoef(ra, rb)[0, 1])
 
 
-def summary(rows: list[dict], classical: list[dict]) -> list[dict]:
+def summary(
+    rows: list[dict], classical: list[dict], own: dict[str, dict[str, float]] | None = None
+) -> list[dict]:
     """Per (run, set): the best classical, and the row at the self-validation's step (its
-    lowest), at the last step and at the row's own lowest step; their rank correlation."""
+    lowest), at the last step and at the row's own lowest step; their rank correlation; with
+    ``own`` (run -> :func:`selfval_classical`) the chosen step's self-validation and the best
+    classical completer on the same views."""
+    own = own or {}
     best: dict[tuple[str, str], tuple[float, str]] = {}
     for c in classical:
         key = (c["set"], c["sensor"])
@@ -161,8 +193,17 @@ def summary(rows: list[dict], classical: list[dict]) -> list[dict]:
             "last_step": rs[-1]["step"], "last_mm": rs[-1]["mae_mm"],
             "oracle_step": oracle["step"], "oracle_mm": oracle["mae_mm"],
             "spearman": spearman([r["selfval_mm"] for r in valid], [r["mae_mm"] for r in valid]),
+            "chosen_selfval_mm": chosen["selfval_mm"] if chosen else None,
+            **_best_of(own.get(run_, {}), "selfval_best_classical"),
         })  # fmt: skip
     return out
+
+
+def _best_of(scores: dict[str, float], key: str) -> dict:
+    if not scores:
+        return {f"{key}_mm": None, key: None}
+    m = min(scores, key=scores.get)
+    return {f"{key}_mm": scores[m], key: m}
 
 
 def markdown(rows: list[dict], summ: list[dict], meta: dict) -> str:
@@ -185,10 +226,12 @@ def markdown(rows: list[dict], summ: list[dict], meta: dict) -> str:
         "mm pooled per set; `*`: at or below the best classical. Chosen: the step of lowest "
         "self-validation (best.pt); last: what real_own.sh scores; oracle: the step lowest on "
         "the row (not knowable without truth); rho: Spearman's rank correlation of "
-        "self-validation and row over the steps.",
+        "self-validation and row over the steps; self-val.: the chosen step's self-validation "
+        "against the best classical completer on the same views (what a user sees).",
         "",
-        "| run | set | best classical | chosen (step) | last (step) | oracle (step) | rho |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| run | set | best classical | chosen (step) | last (step) | oracle (step) | rho "
+        "| self-val. chosen / best classical |",
+        "|---|---|---:|---:|---:|---:|---:|---|",
     ]
     for s in summ:
         b = s["best_classical_mm"]
@@ -197,7 +240,8 @@ def markdown(rows: list[dict], summ: list[dict], meta: dict) -> str:
             f"{mm(s['chosen_mm'])}{star(s['chosen_mm'], b)} ({s['chosen_step']}) | "
             f"{mm(s['last_mm'])}{star(s['last_mm'], b)} ({s['last_step']}) | "
             f"{mm(s['oracle_mm'])}{star(s['oracle_mm'], b)} ({s['oracle_step']}) | "
-            f"{s['spearman']:.2f} |"
+            f"{s['spearman']:.2f} | {mm(s['chosen_selfval_mm'])} / "
+            f"{mm(s['selfval_best_classical_mm'])} ({s['selfval_best_classical']}) |"
         )
     n = len(summ)
     lower = sum(s["chosen_mm"] is not None and s["chosen_mm"] < s["last_mm"] for s in summ)
@@ -235,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     if not rows:
         print(f"{args.sets}: nothing scored (build it with bench/real_set.py)", file=sys.stderr)
         return 2
-    summ = summary(rows, classical)
+    summ = summary(rows, classical, {str(f): selfval_classical(f) for _, f in runs})
     meta = run_meta("bench/real_selfval.py", argv)
     body = {"meta": meta, "summary": summ, "rows": rows, "classical": classical}
     write_results(args.out, "real_selfval", body, markdown(rows, summ, meta))

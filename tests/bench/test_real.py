@@ -353,6 +353,7 @@ def test_selfval_bench_scores_every_step_and_names_the_self_validations_choice(t
     summary's chosen step is the lowest self-validation."""
     from bench import real_loso, real_selfval
     from bench.real_selfsup_set import write_selfsup_set
+    from model.completers import get_completer
     from model.data import AugmentConfig, DataConfig, SourceConfig
     from model.train import EvalConfig, OptimConfig, TrainConfig, train
     from realdata.frames import iter_frames
@@ -399,6 +400,16 @@ def test_selfval_bench_scores_every_step_and_names_the_self_validations_choice(t
     assert s["chosen_step"] == min(rows, key=lambda r: r["selfval_mm"])["step"]
     assert s["last_step"] == 4 and s["oracle_mm"] == min(r["mae_mm"] for r in rows)
     assert "Chosen below last on" in (out / "real_selfval.md").read_text()
+    # beside it, the classical completers on the same self-validation views (the val frame)
+    view = next(f for f in iter_frames(own) if f.record.split == "val")
+    mask = (view.depth_raw <= 0) & (view.depth_gt > 0)
+    errs = {
+        m: np.abs(get_completer(m).complete(view.rgb, view.depth_raw, view.camera)[mask]
+                  - view.depth_gt[mask]).mean() * 1000
+        for m in real.CLASSICAL
+    }  # fmt: skip
+    np.testing.assert_allclose(s["selfval_best_classical_mm"], min(errs.values()), rtol=1e-5)
+    assert s["chosen_selfval_mm"] == min(r["selfval_mm"] for r in rows)
     bare = tmp_path / "bare"
     (bare / "checkpoints").mkdir(parents=True)
     (bare / "eval.jsonl").write_text("")
