@@ -132,9 +132,10 @@ def write_selfsup_set(
     ``<view>_selfval``: its own holes mirrored top to bottom laid over what is left of it
     (:func:`selfval_pixels`; truth = its own depth there), pixels the ``train`` view then
     loses in input and truth alike (with ``hide_seen_m``, also those that see them from
-    another frame): a validation a user has on their camera's frames without truth, for
-    choosing a tuning's checkpoint. A missing dataset raises (it names the folder) before
-    anything is written."""
+    another frame): a validation a user has on their camera's frames without truth (as a
+    choice of the tuning's checkpoint it did no better than the last step on the D435 and
+    7-Scenes: docs/experiments.md, "a self-validation to choose the tuning's checkpoint"). A
+    missing dataset raises (it names the folder) before anything is written."""
     if hide_seen_m is not None and not hide:
         raise ValueError("hide_seen_m needs hide (the scoring sets whose pixels to hide)")
     for name in sensors:
@@ -203,11 +204,7 @@ def write_selfsup_set(
                 rgb=rgb,
                 depth_raw=depth,
                 depth_gt=depth.copy(),
-                camera=_resized_camera(
-                    cam,
-                    depth.shape,
-                    {"truth": "none: its own measurement (hole transfer)", **hidden},
-                ),
+                camera=_resized_camera(cam, depth.shape, {"truth": OWN_TRUTH, **hidden}),
             )
             n += 1
     return n
