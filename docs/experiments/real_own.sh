@@ -19,8 +19,9 @@
 # SELFVAL=1 gives each own frame a self-validation view (bench/real_selfsup_set.py
 # --val-holes: its own holes mirrored top to bottom, those pixels removed from training),
 # validates on it every 50 steps (the pile at val weight 0, still reported) and so keeps as
-# best.pt the checkpoint a user could choose on their camera's frames without truth;
-# CKPT=best scores best.pt instead of last.pt.
+# best.pt the checkpoint a user could choose on their camera's frames without truth (on the
+# D435 and 7-Scenes no better than last.pt: docs/experiments.md, "a self-validation to choose
+# the tuning's checkpoint"); CKPT=best scores best.pt instead of last.pt.
 set -euo pipefail
 REAL=${REAL:-runs/real}
 INIT=${INIT:-runs/loso}
