@@ -38,7 +38,13 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.machine import run_meta  # noqa: E402
-from bench.real import CLASSICAL, held_out_sensors, scored_frames, write_results  # noqa: E402
+from bench.real import (  # noqa: E402
+    CLASSICAL,
+    held_out_sensors,
+    scored,
+    scored_frames,
+    write_results,
+)
 from model.completers import get_completer  # noqa: E402
 from model.inference import NetworkCompleter  # noqa: E402
 from realdata.frames import iter_frames, report_broken_frame  # noqa: E402
@@ -93,6 +99,14 @@ def evaluations(run: Path) -> dict[int, dict[str, float]]:
     return out
 
 
+def _add(total: list[float], completer, f, mask: np.ndarray) -> None:
+    """Add ``completer``'s absolute error (m) on frame ``f``'s ``mask`` pixels to ``total``
+    = [sum, pixel count], for a pooled MAE."""
+    err = np.abs(completer.complete(f.rgb, f.depth_raw, f.camera)[mask] - f.depth_gt[mask])
+    total[0] += float(err.sum())
+    total[1] += int(err.size)
+
+
 def selfval_classical(run: Path) -> dict[str, float]:
     """Method -> holes MAE (mm) of every classical completer on the self-validation views of
     ``run`` (the ``val`` frames of its ``real`` sources of val weight > 0, read from its
@@ -104,13 +118,11 @@ def selfval_classical(run: Path) -> dict[str, float]:
     completers = {m: get_completer(m) for m in CLASSICAL}
     for root in roots:
         for f in iter_frames(root, on_error=report_broken_frame):
-            mask = (f.depth_raw <= 0) & (f.depth_gt > 0)
+            mask = scored(f)
             if f.record.split != "val" or not mask.any():
                 continue
             for method, c in completers.items():
-                err = np.abs(c.complete(f.rgb, f.depth_raw, f.camera)[mask] - f.depth_gt[mask])
-                acc[method][0] += float(err.sum())
-                acc[method][1] += int(err.size)
+                _add(acc[method], c, f, mask)
     if not acc:
         raise ValueError(f"{run}/config.yaml: no self-validation views in its real sources")
     return {m: t / k * 1000 for m, (t, k) in acc.items()}
@@ -127,9 +139,7 @@ def run(sets: Path, runs: list[tuple[str, Path]], device: str) -> tuple[list[dic
     completers = {m: get_completer(m) for m in CLASSICAL}
     for set_name, f, mask, name in frames:
         for method, c in completers.items():
-            err = np.abs(c.complete(f.rgb, f.depth_raw, f.camera)[mask] - f.depth_gt[mask])
-            acc[(set_name, name, method)][0] += float(err.sum())
-            acc[(set_name, name, method)][1] += int(err.size)
+            _add(acc[(set_name, name, method)], c, f, mask)
     classical = [
         {"set": s, "sensor": n, "method": m, "mae_mm": t / k * 1000, "pixels": k}
         for (s, n, m), (t, k) in acc.items()
@@ -143,9 +153,7 @@ def run(sets: Path, runs: list[tuple[str, Path]], device: str) -> tuple[list[dic
             for set_name, f, mask, n in frames:
                 if n != name:
                     continue
-                err = np.abs(net.complete(f.rgb, f.depth_raw, f.camera)[mask] - f.depth_gt[mask])
-                per[set_name][0] += float(err.sum())
-                per[set_name][1] += int(err.size)
+                _add(per[set_name], net, f, mask)
             for set_name, (t, k) in per.items():
                 rows.append({"run": str(folder), "sensor_set": name, "step": step,
                              **evals.get(step, {"selfval_mm": None, "pile_parts_holes_mm": None}),
